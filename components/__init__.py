@@ -1,0 +1,6 @@
+"""Component tables: the column schemas of particles and bonds."""
+
+from components.bonds import Bonds
+from components.particles import Particles
+
+__all__ = ["Bonds", "Particles"]

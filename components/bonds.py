@@ -1,0 +1,173 @@
+"""The Bonds table: solid bonds between pairs of particles."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from engine.table import Column, Table, TableError
+
+_VEC = dict(shape=(3,), default=0.0, check="finite")
+
+
+class Bonds(Table):
+    """Solid cylindrical bonds: one row per bond, between particles ``i`` and ``j``.
+
+    Material data are columns, so every bond may differ and every bond law
+    reads the same table. The four state vectors are the actions of the bond
+    on particle ``i`` (SPEC.md). Bonds are never deleted: breakage clears
+    ``intact`` and stamps ``broken_time``; the state vectors keep the values
+    they had when the bond broke, and a broken bond transmits nothing.
+
+    The kinematic work columns (``length``, ``frame_rotation`` and the four
+    ``increment_*``) are written every step by :class:`systems.BondKinematics`.
+
+    Examples
+    --------
+    >>> from components import Particles
+    >>> p = Particles()
+    >>> p.add(position=[[0, 0, 0], [2e-3, 0, 0]], radius=1e-3, density=2500.0)
+    range(0, 2)
+    >>> b = Bonds.from_pairs(p, [(0, 1)], radius_ratio=0.5, young=1e8, poisson=0.3)
+    >>> float(b.length_init[0])  # surface length 2e-3 - 2 sqrt(1e-6 - 0.25e-6)
+    0.000267949192431122...
+    """
+
+    name = "bonds"
+    schema = (
+        Column("i", dtype=np.int64, doc="first particle", check="nonnegative"),
+        Column("j", dtype=np.int64, doc="second particle", check="nonnegative"),
+        Column("radius", unit="m", doc="bond radius", check="positive"),
+        Column("young", unit="Pa", doc="Young modulus", check="positive"),
+        Column("poisson", doc="Poisson ratio", check="poisson"),
+        Column("viscosity", unit="Pa s", default=np.inf, check="positive_or_inf",
+               doc="dynamic viscosity (inf: elastic)"),
+        Column("sigma_max", unit="Pa", default=np.inf, check="positive_or_inf",
+               doc="tensile strength"),
+        Column("tau_max", unit="Pa", default=np.inf, check="positive_or_inf",
+               doc="shear strength"),
+        Column("length_init", unit="m", doc="bond length at creation", check="positive"),
+        Column("force_normal", unit="N", doc="normal force on particle i", **_VEC),
+        Column("force_tangential", unit="N", doc="tangential force on particle i", **_VEC),
+        Column("moment_normal", unit="N m", doc="torsional moment on particle i", **_VEC),
+        Column("moment_tangential", unit="N m", doc="bending moment on particle i", **_VEC),
+        Column("intact", dtype=np.bool_, default=True, doc="bond transmits load"),
+        Column("broken_time", unit="s", default=np.nan, doc="time the bond broke"),
+        Column("normal", shape=(3,), check="finite",
+               doc="unit vector from particle i to j at the last kinematics update"),
+        Column("length", unit="m", doc="current bond length L_b"),
+        Column("frame_rotation", shape=(3, 3), doc="rotation T of the bond frame over the step"),
+        Column("increment_normal", shape=(3,), unit="m",
+               doc="normal displacement increment of the step"),
+        Column("increment_tangential", shape=(3,), unit="m",
+               doc="tangential displacement increment of the step"),
+        Column("increment_twist", shape=(3,), unit="rad",
+               doc="torsional rotation increment of the step"),
+        Column("increment_bend", shape=(3,), unit="rad",
+               doc="bending rotation increment of the step"),
+    )
+
+    # -- constructors --------------------------------------------------------
+    @classmethod
+    def from_pairs(cls, particles, pairs, **options) -> "Bonds":
+        """A table with one bond per explicit pair; see :meth:`add_pairs`."""
+        bonds = cls()
+        bonds.add_pairs(particles, pairs, **options)
+        return bonds
+
+    @classmethod
+    def from_gap(cls, particles, tolerance, **options) -> "Bonds":
+        """A table bonding every pair whose surface gap is at most ``tolerance``
+        [m]; see :meth:`add_within_gap`."""
+        bonds = cls()
+        bonds.add_within_gap(particles, tolerance, **options)
+        return bonds
+
+    def add_within_gap(self, particles, tolerance, **options) -> range:
+        """Bond every pair whose surface gap |x_j - x_i| - r_i - r_j is at most
+        ``tolerance`` [m] (negative: only pairs overlapping by more than that).
+        Options as for :meth:`add_pairs`."""
+        from systems.kernels.neighbour_search import pairs_within_gap
+
+        if not np.isfinite(tolerance):
+            raise TableError(f"Bonds.add_within_gap: tolerance must be finite, got {tolerance}")
+        pairs = pairs_within_gap(particles.position, particles.radius, float(tolerance))
+        return self.add_pairs(particles, pairs, **options)
+
+    def add_pairs(self, particles, pairs, *, young, poisson, radius=None, radius_ratio=None,
+                  viscosity=np.inf, sigma_max=np.inf, tau_max=np.inf,
+                  length="surface") -> range:
+        """Bond explicit pairs of particles; return the range of the new rows.
+
+        Parameters
+        ----------
+        particles : Particles
+        pairs : (n, 2) int array of particle indices
+        radius : float or (n,) array, optional
+            Bond radius R_b [m].
+        radius_ratio : float or (n,) array, optional
+            R_b as a fraction of the smaller particle radius (give this or
+            ``radius``).
+        young, poisson, viscosity, sigma_max, tau_max : float or (n,) array
+        length : {"surface", "centre"}
+            L_init as the distance between the points where the bond cylinder
+            leaves the spheres (SPEC.md, the default) or, as MUSEN's elastic
+            bond does, the centre distance.
+        """
+        pairs = np.asarray(pairs)
+        if pairs.size == 0:
+            pairs = pairs.reshape(0, 2)
+        if pairs.ndim != 2 or pairs.shape[1] != 2 or pairs.dtype.kind not in "iu":
+            raise TableError(f"Bonds.pairs: expected an (n, 2) integer array, got "
+                             f"shape {pairs.shape} of {pairs.dtype}")
+        i, j = pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
+        n = len(particles)
+        bad = np.flatnonzero((i < 0) | (i >= n) | (j < 0) | (j >= n))
+        if bad.size:
+            b = bad[0]
+            raise TableError(f"Bonds.pairs: pair {b} is ({i[b]}, {j[b]}) but there are "
+                             f"only particles 0..{n - 1}")
+        bad = np.flatnonzero(i == j)
+        if bad.size:
+            raise TableError(f"Bonds.pairs: pair {bad[0]} bonds particle {i[bad[0]]} to itself")
+        key = np.concatenate([np.sort(np.stack([self.i, self.j], 1), 1),
+                              np.sort(pairs.astype(np.int64), 1)])
+        _, first, counts = np.unique(key, axis=0, return_index=True, return_counts=True)
+        if np.any(counts > 1):
+            dup = key[first[counts > 1][0]]
+            raise TableError(f"Bonds.pairs: particles ({dup[0]}, {dup[1]}) are bonded twice")
+        if length not in ("surface", "centre"):
+            raise TableError(f"Bonds.length: expected 'surface' or 'centre', got {length!r}")
+
+        r1, r2 = particles.radius[i], particles.radius[j]
+        if (radius is None) == (radius_ratio is None):
+            raise TableError("Bonds.add_pairs: give exactly one of radius and radius_ratio")
+        if radius is None:
+            ratio = self._validated("radius", radius_ratio, len(i))
+            rb = ratio * np.minimum(r1, r2)
+        else:
+            rb = self._validated("radius", radius, len(i))
+        bad = np.flatnonzero(rb > np.minimum(r1, r2))
+        if bad.size:
+            b = bad[0]
+            raise TableError(f"Bonds.radius: bond radius {rb[b]} of pair ({i[b]}, {j[b]}) is "
+                             f"larger than the smaller particle radius {min(r1[b], r2[b])}")
+        rc = particles.position[j] - particles.position[i]
+        d = np.linalg.norm(rc, axis=1)
+        if length == "surface":
+            length_init = bond_length(d, r1, r2, rb)
+        else:
+            length_init = d
+        bad = np.flatnonzero(~(length_init > 0))
+        if bad.size:
+            b = bad[0]
+            raise TableError(f"Bonds.length_init: pair ({i[b]}, {j[b]}) would have bond length "
+                             f"{length_init[b]} <= 0 (the spheres overlap too much for a "
+                             f"bond of radius {rb[b]}; try length='centre')")
+        return self.add(i=i, j=j, radius=rb, young=young, poisson=poisson,
+                        viscosity=viscosity, sigma_max=sigma_max, tau_max=tau_max,
+                        length_init=length_init, normal=rc / d[:, None])
+
+
+def bond_length(distance, r1, r2, rb):
+    """L_b = d - sqrt(r1^2 - R_b^2) - sqrt(r2^2 - R_b^2) (SPEC.md), in metres."""
+    return distance - np.sqrt(r1**2 - rb**2) - np.sqrt(r2**2 - rb**2)

@@ -1,0 +1,12 @@
+"""The engine: Scene, the checked pipeline, triggers, tables, the run loop, records."""
+
+from engine.pipeline import Plan, PipelineError, check
+from engine.scene import Scene
+from engine.system import NonFiniteError, System
+from engine.table import Column, Table, TableError
+from engine.triggers import Trigger, always, at_steps, every, every_time
+
+__all__ = [
+    "Column", "NonFiniteError", "PipelineError", "Plan", "Scene", "System", "Table",
+    "TableError", "Trigger", "always", "at_steps", "check", "every", "every_time",
+]

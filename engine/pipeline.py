@@ -1,0 +1,92 @@
+"""The pipeline check: what runs, in which order, and whether that is sound."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+class PipelineError(ValueError):
+    """The pipeline cannot run as written; raised before any step."""
+
+
+@dataclass
+class PlanRow:
+    system: object
+    runs: bool
+    reason: str
+
+
+class Plan:
+    """The checked pipeline: every system with whether it runs and why.
+
+    ``active`` lists the systems that run, in order; ``str(plan)`` is the table
+    that :meth:`engine.Scene.plan` prints.
+    """
+
+    def __init__(self, rows: list[PlanRow]):
+        self.rows = rows
+        self.active = [r.system for r in rows if r.runs]
+
+    def __str__(self) -> str:
+        head = ("system", "trigger", "reads", "writes", "accumulates", "status")
+        body = []
+        for r in self.rows:
+            s = r.system
+            body.append((repr(s), repr(s.trigger), ", ".join(s.reads) or "-",
+                         ", ".join(s.writes) or "-", ", ".join(s.accumulates) or "-",
+                         "runs" if r.runs else f"skipped: {r.reason}"))
+        widths = [max(len(x) for x in col) for col in zip(head, *body)]
+        line = lambda cells: "  ".join(c.ljust(w) for c, w in zip(cells, widths)).rstrip()
+        return "\n".join([line(head), line(["-" * w for w in widths]), *map(line, body)])
+
+    __repr__ = __str__
+
+
+def check(pipeline, tables) -> Plan:
+    """Check ``pipeline`` (a list of systems) against ``tables`` (name -> Table).
+
+    Systems whose tables are absent or empty are dropped. Among those that
+    run, it is an error to read a column that holds no value before a system
+    writes it, to read an accumulated column (+=) before a later system adds
+    into it, to have two writers of one column, to reference an unknown table
+    or column, or to have two systems that advance time.
+    """
+    rows = []
+    for s in pipeline:
+        reason = s.skip_reason(tables)
+        rows.append(PlanRow(s, reason is None, reason or ""))
+    active = [r.system for r in rows if r.runs]
+
+    def column(s, ref):
+        table, _, name = ref.partition(".")
+        if table not in tables:
+            raise PipelineError(f"{s!r} uses {ref}, but the scene has no {table} table")
+        tables[table].column(name)
+        return tables[table], name
+
+    available = {(t, c) for t, tab in tables.items() for c in tab.initialised}
+    available |= {(t, c.name) for t, tab in tables.items() for c in tab.schema if c.accumulator}
+    writers: dict[str, object] = {}
+    for k, s in enumerate(active):
+        for ref in s.reads:
+            table, name = column(s, ref)
+            later = [o for o in active[k + 1:] if ref in o.accumulates and o is not s]
+            if table.column(name).accumulator and later:
+                raise PipelineError(f"{s!r} reads {ref} before {later[0]!r} adds into it; "
+                                    f"move {later[0].name} earlier in the pipeline")
+            if (table.name, name) not in available and ref not in s.writes:
+                after = [o for o in active[k + 1:] if ref in o.writes]
+                hint = (f"{after[0]!r} writes it later in the pipeline" if after
+                        else "nothing in the pipeline writes it")
+                raise PipelineError(f"{s!r} reads {ref}, which holds no value yet: {hint}")
+        for ref in (*s.writes, *s.accumulates):
+            column(s, ref)
+        for ref in s.writes:
+            if ref in writers and writers[ref] is not s:
+                raise PipelineError(f"{ref} has two writers, {writers[ref]!r} and {s!r}")
+            writers[ref] = s
+            available.add(tuple(ref.split(".")))
+    advancing = [s for s in active if s.advances_time]
+    if len(advancing) > 1:
+        raise PipelineError(f"two systems advance time: {advancing[0]!r} and {advancing[1]!r}")
+    return Plan(rows)

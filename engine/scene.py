@@ -1,0 +1,176 @@
+"""The Scene: tables, the pipeline, and the run loop."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from engine.pipeline import Plan, check
+from engine.system import Clock, NonFiniteError, View
+from engine.table import Table
+
+
+class Scene:
+    """A simulation: component tables, an ordered pipeline of systems, a clock.
+
+    Parameters
+    ----------
+    particles, bonds : Table, optional
+        The component tables; more may be given by name (``**tables``).
+    pipeline : list of System
+        Run in list order every step (see :meth:`run`).
+    seed : int, optional
+        Recorded in the metadata of every Dataset the scene writes.
+
+    Examples
+    --------
+    >>> from engine import Scene
+    >>> from components import Particles
+    >>> from systems import Gravity, Leapfrog
+    >>> scene = Scene(Particles())
+    >>> _ = scene.particles.add(position=[0, 0, 0], radius=0.01, density=1000.0)
+    >>> scene.pipeline = [Gravity((0, 0, -10.0)), Leapfrog()]
+    >>> scene.run(steps=10, dt=0.01)
+    >>> scene.particles.position[0].round(6).tolist()
+    [0.0, 0.0, -0.05]
+    """
+
+    def __init__(self, particles: Table | None = None, bonds: Table | None = None,
+                 pipeline=(), seed: int | None = None, **tables: Table):
+        self.tables: dict[str, Table] = {}
+        for table in (particles, bonds, *tables.values()):
+            if table is not None:
+                self.add(table)
+        self.pipeline = list(pipeline)
+        self.seed = seed
+        self.clock = Clock()
+
+    def add(self, table: Table) -> Table:
+        """Add (or replace) a component table, keyed by its ``name``."""
+        self.tables[table.name] = table
+        return table
+
+    def __getattr__(self, name):
+        tables = self.__dict__.get("tables", {})
+        if name in tables:
+            return tables[name]
+        raise AttributeError(f"Scene has no attribute or table {name!r}")
+
+    @property
+    def step(self) -> int:
+        """Index of the current state (steps done since the scene was built)."""
+        return self.clock.step
+
+    @property
+    def time(self) -> float:
+        """Time of the current state [s]."""
+        return self.clock.time
+
+    def plan(self, show: bool = True) -> Plan:
+        """Check the pipeline and return its :class:`~engine.pipeline.Plan`;
+        print the table of systems, triggers, reads, writes and run/skipped
+        unless ``show`` is False. Raises PipelineError if it cannot run."""
+        plan = check(self.pipeline, self.tables)
+        if show:
+            print(plan)
+        return plan
+
+    def run(self, steps: int | None = None, until: float | None = None, dt: float | None = None,
+            progress: bool | None = None):
+        """Advance the scene by ``steps`` steps, or until its time reaches
+        ``until``, with time step ``dt``.
+
+        Returns the Dataset of the pipeline's Recorder (a list of them if it
+        has several, None if none). The loop, exactly::
+
+            plan = check(pipeline)                    # errors before any step
+            for system in plan.active: system.start(scene, plan)
+            repeat steps times:
+                zero every accumulator column (force, torque, ...)
+                for system in plan.active:            # in list order
+                    if system.trigger(step, time, dt): system.run(view)
+                    if system.advances_time:          # the integrator
+                        step += 1; time = t0 + k dt  # later systems see the new state
+                if no system advances time: step += 1; time = t0 + k dt
+            for system in plan.active: system.stop(scene)   # also on errors
+
+        ``view.last_dt`` is the size of the step that led to the current state,
+        0 at step 0: bond increments over it are zero there, and the leapfrog
+        kick spans (last_dt + dt) / 2, the first half kick included.
+
+        A progress bar shows on long runs when stderr is a terminal
+        (``progress=False`` hides it, True forces it).
+        """
+        if dt is None or not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f"Scene.run: dt must be a finite number > 0, got {dt!r}")
+        dt = float(dt)
+        if (steps is None) == (until is None):
+            raise ValueError("Scene.run: give exactly one of steps and until")
+        if steps is None:
+            if not math.isfinite(until) or until < self.time:
+                raise ValueError(f"Scene.run: until must be >= the scene time "
+                                 f"{self.time!r}, got {until!r}")
+            steps = int(math.ceil((until - self.time) / dt * (1 - 1e-12)))
+        if not (isinstance(steps, (int, np.integer)) and steps >= 0):
+            raise ValueError(f"Scene.run: steps must be an integer >= 0, got {steps!r}")
+        plan = self.plan(show=False)
+        active = plan.active
+        clock = self.clock
+        clock.dt = dt
+        views = [View(s, self.tables, clock) for s in active]
+        triggers = [s.trigger for s in active]
+        advancing = [s.advances_time for s in active]
+        accumulators = [t._data[c.name] for t in self.tables.values() for c in t.schema
+                        if c.accumulator]
+        versions = [t.version for t in self.tables.values()]
+        t0, s0 = clock.time, clock.step
+        bar = tqdm(total=steps, disable=(not sys.stderr.isatty() or steps < 10_000)
+                   if progress is None else not progress, unit="step", leave=False)
+        chunk = max(1, steps // 200)
+
+        def advance(k):
+            clock.step, clock.time, clock.last_dt = s0 + k, t0 + k * dt, dt
+
+        started = []
+        try:
+            for s in active:
+                s.start(self, plan)
+                started.append(s)
+            for k in range(1, steps + 1):
+                for a in accumulators:
+                    a.fill(0.0)
+                moved = False
+                for s, view, trigger, adv in zip(active, views, triggers, advancing):
+                    if trigger(clock.step, clock.time, dt):
+                        s.run(view)
+                    if adv:
+                        advance(k)
+                        moved = True
+                if not moved:
+                    advance(k)
+                if [t.version for t in self.tables.values()] != versions:
+                    views = [View(s, self.tables, clock) for s in active]
+                    versions = [t.version for t in self.tables.values()]
+                if k % chunk == 0:
+                    bar.update(chunk)
+        except NonFiniteError as err:
+            for s in started:
+                s.stop(self)
+            started = []
+            err.dataset = self._results(active)
+            raise
+        finally:
+            for s in started:
+                s.stop(self)
+            bar.close()
+        return self._results(active)
+
+    @staticmethod
+    def _results(active):
+        data = [s.dataset for s in active if hasattr(s, "dataset")]
+        if not data:
+            return None
+        return data[0] if len(data) == 1 else data

@@ -1,0 +1,146 @@
+"""The System contract and the views systems are handed."""
+
+from __future__ import annotations
+
+from engine.triggers import Trigger, always
+
+
+class NonFiniteError(FloatingPointError):
+    """A run went non-finite. ``dataset`` holds what was recorded until then."""
+
+    def __init__(self, message, dataset=None):
+        super().__init__(message)
+        self.dataset = dataset
+
+
+class System:
+    """A pluggable step of the pipeline.
+
+    Subclasses declare their contract as class attributes (instances may
+    refine it from their options) and implement :meth:`run`:
+
+    requires : tuple of str
+        Tables that must be present and non-empty, else the system is dropped.
+    reads, writes, accumulates : tuple of str
+        Columns as ``"table.column"``. The view hands out read-only arrays for
+        ``reads`` and writable ones for ``writes`` and ``accumulates`` (+=).
+    advances_time : bool
+        The system moves the state on by ``dt`` (an integrator); systems after
+        it in the pipeline see the new step index and time.
+
+    Systems hold only their options (and a trigger), never scene data.
+
+    Examples
+    --------
+    >>> class Drag(System):
+    ...     requires = ("particles",)
+    ...     reads = ("particles.velocity",)
+    ...     accumulates = ("particles.force",)
+    ...     def __init__(self, c):
+    ...         super().__init__()
+    ...         self.c = c
+    ...     def run(self, view):
+    ...         view.particles.force[:] -= self.c * view.particles.velocity
+    """
+
+    requires: tuple[str, ...] = ()
+    reads: tuple[str, ...] = ()
+    writes: tuple[str, ...] = ()
+    accumulates: tuple[str, ...] = ()
+    advances_time: bool = False
+
+    def __init__(self, trigger: Trigger | None = None):
+        self.trigger = always if trigger is None else trigger
+
+    @property
+    def name(self) -> str:
+        return type(self).__name__
+
+    def skip_reason(self, tables) -> str | None:
+        """Why the system has nothing to do in a scene with these tables
+        (None: it runs). The default checks ``requires``."""
+        for t in self.requires:
+            if t not in tables:
+                return f"no {t} table"
+            if len(tables[t]) == 0:
+                return f"{t} table is empty"
+        return None
+
+    def start(self, scene, plan) -> None:
+        """Called once before the first step of each ``Scene.run``."""
+
+    def stop(self, scene) -> None:
+        """Called once after the last step of each ``Scene.run``, also on errors."""
+
+    def run(self, view) -> None:
+        raise NotImplementedError
+
+    def __repr__(self):
+        return f"{self.name}()"
+
+
+class Clock:
+    """Where the run is: the state's step index and time, the step size, and
+    the size of the step that led to the current state (0 at step 0)."""
+
+    __slots__ = ("step", "time", "dt", "last_dt")
+
+    def __init__(self, step=0, time=0.0, dt=0.0, last_dt=0.0):
+        self.step, self.time, self.dt, self.last_dt = step, time, dt, last_dt
+
+
+class TableView:
+    """The columns of one table that a system declared, as attributes."""
+
+    def __init__(self, system_name, table, readable, writable):
+        self._system = system_name
+        self._table = table
+        for name in readable:
+            a = table._data[name].view()
+            a.flags.writeable = False
+            setattr(self, name, a)
+        for name in writable:
+            setattr(self, name, table._data[name])
+
+    def __len__(self):
+        return len(self._table)
+
+    def __getattr__(self, name):
+        raise AttributeError(
+            f"{self._system} did not declare {self._table.name}.{name} in its "
+            f"reads, writes or accumulates"
+        )
+
+
+class View:
+    """What a system sees: one :class:`TableView` per table it declared, and the
+    clock as ``step``, ``time``, ``dt`` and ``last_dt``."""
+
+    def __init__(self, system: System, tables, clock: Clock):
+        self._clock = clock
+        self._system = system.name
+        cols: dict[str, tuple[set, set]] = {}
+        for mode, refs in (("r", system.reads),
+                           ("w", (*system.writes, *system.accumulates))):
+            for ref in refs:
+                table, column = ref.split(".")
+                cols.setdefault(table, (set(), set()))[mode == "w"].add(column)
+        for table, (readable, writable) in cols.items():
+            setattr(self, table, TableView(system.name, tables[table], readable - writable,
+                                           writable))
+
+    step = property(lambda self: self._clock.step)
+    time = property(lambda self: self._clock.time)
+    dt = property(lambda self: self._clock.dt)
+    last_dt = property(lambda self: self._clock.last_dt)
+
+    def non_finite(self, table: str, row: int, detail: str = "") -> NonFiniteError:
+        """The error to raise when row ``row`` of ``table`` went non-finite."""
+        what = {"particles": "particle", "bonds": "bond"}.get(table, table)
+        return NonFiniteError(
+            f"{self._system}: {what} {row} went non-finite{' (' + detail + ')' if detail else ''}"
+            f" at step {self.step}, t = {self.time:.6g} s"
+        )
+
+    def __getattr__(self, name):
+        raise AttributeError(f"{self._system} declared no column of a table {name!r}")

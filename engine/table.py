@@ -1,0 +1,230 @@
+"""Column tables: the components of the entity-component-system design.
+
+An entity is a row; a component is a column. A table is a structure of arrays
+whose columns are described by a schema (:class:`Column`): name, dtype, per-row
+shape, unit and doc. Rows are appended in bulk from numpy arrays and every
+value is validated on the way in, so bad input fails before any step runs with
+a message that names the column, the row and the value.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, ClassVar
+
+import numpy as np
+
+
+def _finite(values):
+    return np.isfinite(values)
+
+
+def _positive(values):
+    return np.isfinite(values) & (values > 0)
+
+
+def _nonnegative(values):
+    return np.isfinite(values) & (values >= 0)
+
+
+def _positive_or_inf(values):
+    return ~np.isnan(values) & (values > 0)
+
+
+def _poisson(values):
+    return np.isfinite(values) & (values > -1) & (values < 0.5)
+
+
+#: Named value checks a column may declare: name -> (predicate, description).
+CHECKS: dict[str, tuple[Callable[[np.ndarray], np.ndarray], str]] = {
+    "finite": (_finite, "finite"),
+    "positive": (_positive, "finite and > 0"),
+    "nonnegative": (_nonnegative, "finite and >= 0"),
+    "positive_or_inf": (_positive_or_inf, "> 0 (inf allowed)"),
+    "poisson": (_poisson, "in (-1, 0.5)"),
+}
+
+
+@dataclass(frozen=True)
+class Column:
+    """Schema of one column.
+
+    Parameters
+    ----------
+    name : str
+        snake_case physical name (units live in ``unit``, never in the name).
+    dtype : numpy dtype-like
+    shape : tuple of int
+        Per-row shape: ``()`` for scalars, ``(3,)`` for vectors.
+    unit : str
+        CF-style unit string ("m", "kg m2", "1" for dimensionless).
+    doc : str
+        One line; becomes the ``long_name`` of recorded variables.
+    default : scalar or None
+        Initial value of rows added without this column. ``None`` marks a work
+        column that has no value until a system writes it: reading it before
+        any writer is a pipeline error.
+    check : str or None
+        A key of :data:`CHECKS` every added value must satisfy.
+    accumulator : bool
+        Zeroed by the engine at the start of every step; systems add into it.
+    """
+
+    name: str
+    dtype: object = np.float64
+    shape: tuple = ()
+    unit: str = "1"
+    doc: str = ""
+    default: object = None
+    check: str | None = None
+    accumulator: bool = False
+
+    def empty(self, n: int) -> np.ndarray:
+        fill = self.default
+        if fill is None:
+            fill = np.nan if np.dtype(self.dtype).kind == "f" else 0
+        return np.full((n, *self.shape), fill, dtype=self.dtype)
+
+
+class TableError(ValueError):
+    """Bad input for a table: names the table, column, row and value."""
+
+
+class Table:
+    """A structure-of-arrays table whose columns follow ``schema``.
+
+    Columns are attributes holding numpy arrays of shape ``(len(table),
+    *column.shape)``. Subclasses set ``name`` and ``schema``.
+
+    Examples
+    --------
+    >>> from components import Particles
+    >>> p = Particles()
+    >>> p.add(position=[[0, 0, 0], [1, 0, 0]], radius=0.5, density=1000.0)
+    range(0, 2)
+    >>> p.mass.round(3)
+    array([523.599, 523.599])
+    """
+
+    name: ClassVar[str] = "table"
+    schema: ClassVar[tuple[Column, ...]] = ()
+
+    def __init__(self):
+        self._columns = {c.name: c for c in self.schema}
+        self._data = {c.name: c.empty(0) for c in self.schema}
+        # work columns hold no value until a system writes them
+        self.initialised = {c.name for c in self.schema if c.default is not None}
+        self.version = 0
+
+    # -- access ------------------------------------------------------------
+    def __len__(self) -> int:
+        return len(next(iter(self._data.values()))) if self._data else 0
+
+    def __getattr__(self, name):
+        data = self.__dict__.get("_data")
+        if data is not None and name in data:
+            return data[name]
+        raise AttributeError(
+            f"{type(self).__name__} has no column {name!r}; columns: "
+            f"{', '.join(self.__dict__.get('_columns', {}))}"
+        )
+
+    def __setattr__(self, name, value):
+        data = self.__dict__.get("_data")
+        if data is not None and name in data:
+            self.set(name, value)
+        else:
+            super().__setattr__(name, value)
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__}: {len(self)} rows>"
+
+    def column(self, name: str) -> Column:
+        try:
+            return self._columns[name]
+        except KeyError:
+            raise TableError(
+                f"{type(self).__name__} has no column {name!r}; columns: "
+                f"{', '.join(self._columns)}"
+            ) from None
+
+    def columns(self) -> tuple[Column, ...]:
+        return self.schema
+
+    def set(self, name: str, values) -> None:
+        """Overwrite a whole column (validated like :meth:`add`)."""
+        self._data[name][...] = self._validated(name, values, len(self))
+        self.initialised.add(name)
+
+    # -- adding rows --------------------------------------------------------
+    def add(self, **columns) -> range:
+        """Append rows in bulk; return the range of the new row indices.
+
+        Every keyword is a column name; scalars broadcast over the new rows,
+        arrays give one row each. Columns not given take their default.
+        """
+        n = self._count(columns)
+        new = {}
+        for name, values in columns.items():
+            self.column(name)
+            new[name] = self._validated(name, values, n)
+        start = len(self)
+        for c in self.schema:
+            block = new[c.name] if c.name in new else c.empty(n)
+            self._data[c.name] = np.concatenate([self._data[c.name], block])
+        self.initialised.update(new)
+        self.version += 1
+        return range(start, start + n)
+
+    def _count(self, columns) -> int:
+        counts = {}
+        for name, values in columns.items():
+            c = self.column(name)
+            a = np.asarray(values)
+            if a.ndim > len(c.shape):
+                counts[name] = a.shape[0]
+        if not counts:
+            return 1
+        if len(set(counts.values())) > 1:
+            raise TableError(
+                f"{type(self).__name__}.add: columns give different row counts: "
+                + ", ".join(f"{k}={v}" for k, v in counts.items())
+            )
+        return next(iter(counts.values()))
+
+    def _validated(self, name: str, values, n: int) -> np.ndarray:
+        c = self.column(name)
+        where = f"{type(self).__name__}.{name}"
+        a = np.asarray(values)
+        target = np.dtype(c.dtype)
+        integral = a.dtype.kind in "biu" or (
+            a.dtype.kind == "f" and np.array_equal(a, np.round(a))
+        )
+        exact = a.dtype.kind in "biuf" and (
+            target.kind == "f"
+            or integral and (target.kind != "b" or np.isin(a, (0, 1)).all())
+        )
+        if not exact:
+            raise TableError(
+                f"{where}: expected {target.name} values, got "
+                f"{np.ravel(np.asarray(values, dtype=object))[:3].tolist()}"
+            )
+        a = a.astype(target)
+        try:
+            a = np.broadcast_to(a, (n, *c.shape)).copy()
+        except ValueError:
+            raise TableError(
+                f"{where}: expected shape {(n, *c.shape)} (rows x {c.shape}), "
+                f"got {np.shape(values)}"
+            ) from None
+        if c.check is not None:
+            ok, what = CHECKS[c.check]
+            good = ok(a)
+            if good.ndim > 1:
+                good = good.reshape(len(a), -1).all(axis=1)
+            if not good.all():
+                row = int(np.flatnonzero(~good)[0])
+                raise TableError(
+                    f"{where}: must be {what}; row {row} has {a[row].tolist()}"
+                )
+        return a

@@ -1,0 +1,45 @@
+"""Kernels of systems/leapfrog.py and systems/gravity.py."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def kick_drift(position, velocity, angular_velocity, force, torque, mass, inertia,
+               fixed_translation, fixed_rotation, kick, dt):
+    """One leapfrog step: v += F / m * kick, w += M / I * kick, x += v * dt.
+
+    position, velocity, angular_velocity : (n, 3) float64 [m, m/s, rad/s], updated
+    force, torque : (n, 3) float64 [N, N m]
+    mass, inertia : (n,) float64 [kg, kg m2]
+    fixed_translation, fixed_rotation : (n,) bool; fixed velocities are kept
+    kick : float [s], the span of the kick ((last_dt + dt) / 2); dt : float [s]
+    Returns the first particle whose state went non-finite, or -1.
+    """
+    bad = -1
+    for p in range(position.shape[0]):
+        if not fixed_translation[p]:
+            a = kick / mass[p]
+            for d in range(3):
+                velocity[p, d] += force[p, d] * a
+        if not fixed_rotation[p]:
+            a = kick / inertia[p]
+            for d in range(3):
+                angular_velocity[p, d] += torque[p, d] * a
+        ok = True
+        for d in range(3):
+            position[p, d] += velocity[p, d] * dt
+            ok &= np.isfinite(position[p, d]) & np.isfinite(angular_velocity[p, d])
+        if not ok and bad < 0:
+            bad = p
+    return bad
+
+
+@numba.njit(cache=True)
+def add_weight(force, mass, g):
+    """force[p] += mass[p] * g. force (n, 3) [N]; mass (n,) [kg]; g (3,) [m/s2]."""
+    for p in range(force.shape[0]):
+        for d in range(3):
+            force[p, d] += mass[p] * g[d]

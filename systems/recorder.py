@@ -1,0 +1,146 @@
+"""Recorder: samples chosen columns into an xarray Dataset (and NetCDF)."""
+
+from __future__ import annotations
+
+from importlib import metadata
+
+from components import Bonds, Particles
+from engine.records import (ENTITY_DIM, NetCDFStream, build_dataset, variable_attrs,
+                            variable_dims)
+from engine.system import System
+from engine.triggers import Trigger, every
+
+_SCHEMAS = {"particles": Particles, "bonds": Bonds}
+#: Columns recorded once per bond (their latest value), not per sample.
+_UNTIMED = {"bonds.broken_time"}
+
+
+def _resolve(name: str) -> str:
+    if "." in name:
+        return name
+    owners = [t for t, cls in _SCHEMAS.items() if any(c.name == name for c in cls.schema)]
+    if len(owners) != 1:
+        raise ValueError(
+            f"Recorder: column {name!r} is "
+            + (f"in both {' and '.join(owners)}; write {owners[0]}.{name}" if owners
+               else "in no table (particles or bonds)")
+        )
+    return f"{owners[0]}.{name}"
+
+
+def _version() -> str:
+    try:
+        return metadata.version("viscobond")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+class Recorder(System):
+    """Sample columns on a trigger into an ``xarray.Dataset``.
+
+    Dims are (time, particle, xyz) and (time, bond, xyz); ``broken_time`` is
+    (bond,) with its latest value. Variables carry CF ``units`` and
+    ``long_name`` from the schemas; attrs carry the run metadata (dt, the
+    pipeline plan, the package version, the seed). With ``path`` every sample
+    is appended to a NetCDF4 file and flushed, so an interrupted run keeps what
+    it recorded. The samples of repeated ``Scene.run`` calls are concatenated.
+
+    A Recorder placed after the forces and before the integrator (where
+    :func:`engine.default_pipeline` puts it) sees positions and forces of the
+    same instant, and the leapfrog velocity of half a step earlier.
+
+    Parameters
+    ----------
+    trigger : Trigger
+        When to sample (default every step).
+    *columns : str
+        Column names ("position", "force_normal", or "particles.radius" where
+        a name is in both tables).
+    path : str or PathLike, optional
+        NetCDF file to stream to.
+
+    Examples
+    --------
+    >>> from engine import every
+    >>> Recorder(every(100), "position", "force_normal").reads
+    ('particles.position', 'bonds.force_normal')
+    """
+
+    def __init__(self, trigger: Trigger | None = None, *columns: str, path=None):
+        super().__init__(every(1) if trigger is None else trigger)
+        if not columns:
+            raise ValueError("Recorder: name at least one column to record")
+        self.reads = tuple(dict.fromkeys(_resolve(c) for c in columns))
+        self.requires = tuple(dict.fromkeys(r.split(".")[0] for r in self.reads))
+        self.path = path
+        self._stream = None
+        self._variables = None
+
+    def skip_reason(self, tables):
+        for t in self.requires:
+            if t not in tables:
+                return f"no {t} table"
+        return None
+
+    def __repr__(self):
+        cols = ", ".join(repr(r.split(".")[1]) for r in self.reads)
+        return f"Recorder({cols}{', path=' + repr(str(self.path)) if self.path else ''})"
+
+    def start(self, scene, plan):
+        tables = scene.tables
+        sizes = {"xyz": 3, "xyz_": 3}
+        variables = {}
+        for ref in self.reads:
+            t, name = ref.split(".")
+            column = tables[t].column(name)
+            sizes[ENTITY_DIM[t]] = len(tables[t])
+            variables[name] = (variable_dims(t, column), column.dtype, variable_attrs(column),
+                               ref not in _UNTIMED)
+        if self._variables is None:
+            self._variables, self._sizes = variables, sizes
+            self._times, self._steps = [], []
+            # untimed columns hold their latest value from the start
+            self._samples = {name: [] if timed else tables[ref.split(".")[0]]._data[name].copy()
+                             for ref, (name, (*_, timed)) in zip(self.reads, variables.items())}
+        elif (variables, sizes) != (self._variables, self._sizes):
+            raise ValueError("Recorder: the recorded tables changed size between runs; "
+                             "use a new Recorder")
+        self._attrs = {
+            "dt": scene.clock.dt,
+            "plan": str(plan),
+            "viscobond_version": _version(),
+            "seed": scene.seed,
+        }
+        self._tables = {name: ref.split(".")[0] for name, ref in zip(variables, self.reads)}
+        if self.path is not None:
+            if self._stream is None:
+                self._stream = NetCDFStream(self.path, variables, sizes, self._attrs)
+            self._stream.attrs = self._attrs
+            self._stream.open()
+
+    def run(self, view):
+        values = {}
+        for name, (_, _, _, timed) in self._variables.items():
+            a = getattr(getattr(view, self._tables[name]), name).copy()
+            values[name] = a
+            if timed:
+                self._samples[name].append(a)
+            else:
+                self._samples[name] = a
+        self._times.append(view.time)
+        self._steps.append(view.step)
+        if self._stream is not None:
+            self._stream.append(view.time, view.step, values)
+
+    def stop(self, scene):
+        if self._stream is not None:
+            self._stream.close()
+
+    @property
+    def dataset(self):
+        """The samples so far, as an ``xarray.Dataset`` (None before any run)."""
+        if self._variables is None:
+            return None
+        return build_dataset(self._variables, self._sizes, self._times, self._steps,
+                             self._samples,
+                             self._attrs)
