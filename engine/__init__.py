@@ -1,5 +1,6 @@
 """The engine: Scene, the checked pipeline, triggers, tables, the run loop, records."""
 
+from engine.defaults import default_pipeline
 from engine.pipeline import Plan, PipelineError, check
 from engine.scene import Scene
 from engine.system import NonFiniteError, System
@@ -8,5 +9,6 @@ from engine.triggers import Trigger, always, at_steps, every, every_time
 
 __all__ = [
     "Column", "NonFiniteError", "PipelineError", "Plan", "Scene", "System", "Table",
-    "TableError", "Trigger", "always", "at_steps", "check", "every", "every_time",
+    "TableError", "Trigger", "always", "at_steps", "check", "default_pipeline", "every",
+    "every_time",
 ]

@@ -28,18 +28,32 @@ class Plan:
         self.active = [r.system for r in rows if r.runs]
 
     def __str__(self) -> str:
-        head = ("system", "trigger", "reads", "writes", "accumulates", "status")
-        body = []
-        for r in self.rows:
-            s = r.system
-            body.append((repr(s), repr(s.trigger), ", ".join(s.reads) or "-",
-                         ", ".join(s.writes) or "-", ", ".join(s.accumulates) or "-",
+        head = [("#", "system", "trigger", "status")]
+        for k, r in enumerate(self.rows, 1):
+            head.append((str(k), repr(r.system), repr(r.system.trigger),
                          "runs" if r.runs else f"skipped: {r.reason}"))
-        widths = [max(len(x) for x in col) for col in zip(head, *body)]
-        line = lambda cells: "  ".join(c.ljust(w) for c, w in zip(cells, widths)).rstrip()
-        return "\n".join([line(head), line(["-" * w for w in widths]), *map(line, body)])
+        widths = [max(len(row[c]) for row in head) for c in range(3)]
+        lines = []
+        for k, row in enumerate(head):
+            lines.append("  ".join(c.ljust(w) for c, w in zip(row, widths)) + "  " + row[3])
+            if k == 0:
+                continue
+            s = self.rows[k - 1].system
+            for mode in ("reads", "writes", "accumulates"):
+                refs = getattr(s, mode)
+                if refs:
+                    lines.append(" " * (widths[0] + 2) + f"{mode:<12}" + _grouped(refs))
+        return "\n".join(lines)
 
     __repr__ = __str__
+
+
+def _grouped(refs) -> str:
+    tables: dict[str, list[str]] = {}
+    for ref in refs:
+        table, _, column = ref.partition(".")
+        tables.setdefault(table, []).append(column)
+    return "; ".join(f"{t}: {', '.join(c)}" for t, c in tables.items())
 
 
 def check(pipeline, tables) -> Plan:

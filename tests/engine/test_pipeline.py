@@ -64,7 +64,7 @@ def test_system_without_its_table_is_dropped_and_plan_says_so(capsys):
     printed = capsys.readouterr().out
     assert [s.name for s in plan.active] == ["Gravity", "Leapfrog"]
     assert "skipped: no bonds table" in printed
-    assert "Reader()" in printed and "particles.mass" in printed
+    assert "Reader()" in printed and "reads       particles: mass" in printed
     scene.add(Bonds())
     assert "skipped: bonds table is empty" in str(scene.plan(show=False))
     scene.run(steps=3, dt=0.1)

@@ -1,0 +1,47 @@
+"""BondForce: a bond law's state update and its loads on the particles."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from engine.system import System
+from systems.kernels.bond_laws import apply_bond_loads
+
+_NONE = np.zeros(0, dtype=np.bool_)
+
+
+class BondForce(System):
+    """Update every intact bond's state with ``law`` and apply the loads.
+
+    The law (e.g. :class:`systems.bond_laws.Maxwell`) declares the bond
+    columns it reads and the state columns it writes; this system adds them
+    to its contract. Particle i gets F_n + F_t and M_n + M_t + (r_c / 2) x F_t,
+    particle j the opposite force and -(M_n + M_t) + (r_c / 2) x F_t, which
+    conserves linear and angular momentum exactly.
+
+    >>> from systems.bond_laws import Maxwell
+    >>> BondForce(Maxwell(relaxation="exponential"))
+    BondForce(Maxwell(relaxation='exponential', relax_moments=False))
+    """
+
+    requires = ("particles", "bonds")
+    accumulates = ("particles.force", "particles.torque")
+
+    def __init__(self, law, trigger=None):
+        super().__init__(trigger)
+        self.law = law
+        self.reads = tuple(dict.fromkeys((*law.reads, "particles.position", "bonds.i",
+                                          "bonds.j", "bonds.intact")))
+        self.writes = tuple(law.state)
+
+    def run(self, view):
+        p, b = view.particles, view.bonds
+        bad = self.law.update(b, view.last_dt)
+        if bad >= 0:
+            raise view.non_finite("bonds", bad, f"particles {b.i[bad]}-{b.j[bad]}, "
+                                  f"{self.law!r}")
+        apply_bond_loads(p.position, b.i, b.j, b.intact, b.force_normal, b.force_tangential,
+                         b.moment_normal, b.moment_tangential, p.force, p.torque, 1.0, _NONE)
+
+    def __repr__(self):
+        return f"BondForce({self.law!r})"

@@ -1,0 +1,67 @@
+"""The Maxwell viscoelastic solid bond (SPEC.md)."""
+
+from __future__ import annotations
+
+from systems.kernels.bond_laws import EXPLICIT, EXPONENTIAL, maxwell
+
+#: Bond columns every law of this family reads (besides its own material data).
+KINEMATICS = ("bonds.intact", "bonds.normal", "bonds.frame_rotation", "bonds.increment_normal",
+              "bonds.increment_tangential", "bonds.increment_twist", "bonds.increment_bend")
+STATE = ("bonds.force_normal", "bonds.force_tangential", "bonds.moment_normal",
+         "bonds.moment_tangential")
+
+
+class Maxwell:
+    """The Maxwell solid bond: spring and dashpot in series, per SPEC.md.
+
+    With A = pi R_b^2, I = pi R_b^4 / 4, J = 2 I, k_n = E,
+    k_t = E / (2 (1 + nu)), tau_n = eta / k_n, tau_t = eta / k_t and the
+    increments and rotation T of :class:`systems.BondKinematics`, each step::
+
+        F_n <- a_n T F_n + g_n k_n A / L_init dd_n
+        F_t <- a_t T F_t + g_t k_t A / L_init dd_t
+        M_n <- T M_n - k_t J / L_init dphi_n       (torsion)
+        M_t <- T M_t - k_n I / L_init dphi_t       (bending)
+
+    after re-projecting T F_n, T M_n onto n and T F_t, T M_t off it.
+    ``relaxation="explicit"`` (the sheet's): a = 1 - dt / tau, g = 1, first
+    order, unstable for dt > 2 tau. ``"exponential"``: a = exp(-z),
+    g = (1 - exp(-z)) / z, z = dt / tau: exact for constant velocity over the
+    step, second order, stable for any dt / tau. ``relax_moments=True`` lets
+    M_t relax with tau_n and M_n with tau_t. viscosity = inf is the elastic
+    limit.
+
+    Source: MUSEN's model sheet "Solid bond model: Maxwell model"
+    (shared/seed/maxwell_bond_model.md), with the corrections of SPEC.md
+    (moment increments restoring, T an exact rotation, J in the torsion
+    criterion, L_init from the bond's surface points).
+
+    >>> Maxwell()
+    Maxwell(relaxation='explicit', relax_moments=False)
+    """
+
+    reads = ("bonds.radius", "bonds.young", "bonds.poisson", "bonds.viscosity",
+             "bonds.length_init", *KINEMATICS)
+    state = STATE
+    _MODES = {"explicit": EXPLICIT, "exponential": EXPONENTIAL}
+
+    def __init__(self, relaxation: str = "explicit", relax_moments: bool = False):
+        if relaxation not in self._MODES:
+            raise ValueError(f"Maxwell.relaxation: expected 'explicit' or 'exponential', "
+                             f"got {relaxation!r}")
+        self.relaxation = relaxation
+        self.relax_moments = bool(relax_moments)
+
+    def update(self, bonds, dt) -> int:
+        """Advance the state of every intact bond over ``dt``; return the first
+        bond that went non-finite, or -1."""
+        b = bonds
+        return maxwell(b.radius, b.young, b.poisson, b.viscosity, b.length_init,
+                       b.intact, b.normal, b.frame_rotation, b.increment_normal,
+                       b.increment_tangential, b.increment_twist, b.increment_bend,
+                       b.force_normal, b.force_tangential, b.moment_normal,
+                       b.moment_tangential, dt, self._MODES[self.relaxation],
+                       self.relax_moments)
+
+    def __repr__(self):
+        return f"Maxwell(relaxation={self.relaxation!r}, relax_moments={self.relax_moments})"

@@ -1,0 +1,38 @@
+"""LocalDamping: Cundall's non-viscous damping for quasi-static problems."""
+
+from __future__ import annotations
+
+from engine.system import System
+from systems.kernels.damping import local_damping
+
+
+class LocalDamping(System):
+    """Cundall's local damping (YADE's NewtonIntegrator ``damping``): every
+    force and torque component is reduced by ``coefficient`` times its size
+    when it drives the motion and increased when it opposes it. It removes
+    kinetic energy without changing static equilibria; it belongs after every
+    force and before the integrator (the pipeline check enforces the former).
+
+    >>> LocalDamping(0.3)
+    LocalDamping(0.3)
+    """
+
+    requires = ("particles",)
+    # it reads the forces it damps, so the check puts it after every adder
+    reads = ("particles.force", "particles.torque", "particles.velocity",
+             "particles.angular_velocity", "particles.mass", "particles.inertia")
+    accumulates = ("particles.force", "particles.torque")
+
+    def __init__(self, coefficient: float, trigger=None):
+        super().__init__(trigger)
+        if not 0 <= coefficient < 1:
+            raise ValueError(f"LocalDamping.coefficient: must be in [0, 1), got {coefficient!r}")
+        self.coefficient = float(coefficient)
+
+    def run(self, view):
+        p = view.particles
+        local_damping(p.force, p.torque, p.velocity, p.angular_velocity, p.mass, p.inertia,
+                      self.coefficient, view.dt)
+
+    def __repr__(self):
+        return f"LocalDamping({self.coefficient})"
