@@ -220,8 +220,7 @@ class Table:
         if c.check is not None:
             ok, what = CHECKS[c.check]
             good = ok(a)
-            if good.ndim > 1:
-                good = good.reshape(len(a), -1).all(axis=1)
+            good = good.all(axis=tuple(range(1, good.ndim)))
             if not good.all():
                 row = int(np.flatnonzero(~good)[0])
                 raise TableError(

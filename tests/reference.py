@@ -89,3 +89,9 @@ def stresses(state, n, radius):
     sigma = np.sum(F_n * n, axis=1) / A + np.linalg.norm(M_t, axis=1) * radius / I
     tau = np.linalg.norm(F_t, axis=1) / A + np.linalg.norm(M_n, axis=1) * radius / (2 * I)
     return sigma, tau
+
+
+def local_damping(force, velocity, mass, coefficient, dt):
+    """Cundall's local damping of one (n, 3) force or torque array."""
+    return force * (1 - coefficient * np.sign(force * (velocity + 0.5 * dt * force
+                                                      / mass[:, None])))

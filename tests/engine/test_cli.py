@@ -35,7 +35,7 @@ def test_readme_example_runs_and_plans(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     main(["plan", str(script)])
     out = capsys.readouterr().out
-    assert "Leapfrog()" in out and "runs" in out
+    assert "Leapfrog()" in out and "BondForce(Maxwell(" in out and "runs" in out
     assert not list(tmp_path.glob("*.nc"))  # planning ran nothing
     main(["run", str(script)])
     assert list(tmp_path.glob("*.nc"))

@@ -121,3 +121,17 @@ def test_default_pipeline_runs_on_the_random_scene():
     scene.pipeline = default_pipeline(scene)
     scene.run(steps=10, dt=1e-7)
     assert np.all(np.isfinite(b.force_normal))
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), c=st.floats(0, 0.99))
+def test_local_damping_matches_numpy(seed, c):
+    from systems.kernels.damping import local_damping
+
+    p, _, rng = random_bonded(seed)
+    force, torque = rng.normal(0, 1, (len(p), 3)), rng.normal(0, 1e-3, (len(p), 3))
+    want = (ref.local_damping(force, p.velocity, p.mass, c, 1e-5),
+            ref.local_damping(torque, p.angular_velocity, p.inertia, c, 1e-5))
+    local_damping(force, torque, p.velocity, p.angular_velocity, p.mass, p.inertia, c, 1e-5)
+    close(force, want[0], 1e-15)
+    close(torque, want[1], 1e-15)
