@@ -1,10 +1,10 @@
 """Ready-made studies: each builds scenes, runs them and returns one Dataset,
 writing its NetCDF and PNG files into an output folder."""
 
-from studies import ballistic
+from studies import ballistic, cantilever
 
 #: ``viscobond study NAME`` runs STUDIES[NAME](out=..., smoke=...).
-STUDIES = {"ballistic": ballistic.run}
+STUDIES = {"ballistic": ballistic.run, "cantilever": cantilever.run}
 
 #: The study ``viscobond demo`` runs.
-DEMO = "ballistic"
+DEMO = "cantilever"

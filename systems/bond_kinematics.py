@@ -11,12 +11,22 @@ class BondKinematics(System):
     current state (SPEC.md, "Kinematics" and "The rotation T"):
 
     - normal n = r_c / |r_c| and bond length L_b,
-    - increments from the half-step velocities: with
-      v_rel = v_j - v_i - ((w_i + w_j) x r_c) / 2 and w_rel = w_i - w_j,
-      dd_n = n (n . v_rel) dt, dd_t = v_rel dt - dd_n,
-      dphi_n = n (n . w_rel) dt, dphi_t = w_rel dt - dphi_n,
-    - T: Rodrigues' rotation taking the previous normal onto n, followed by a
-      rotation about n by the mean axial spin n . (w_i + w_j) dt / 2.
+    - increments from the half-step velocities, SPEC's
+      v_rel = v_j - v_i - ((w_i + w_j) x r_c) / 2 and w_rel = w_i - w_j times
+      dt, split into normal and tangential parts,
+    - T: the exact rotation that carries the stored vectors with the bond.
+
+    SPEC asks that the increments equal the motion that actually happened
+    over the step. The kernel therefore evaluates them where the half-step
+    velocities act, in the mid-step geometry, and with the mean rotation of
+    the spheres taken as a finite rotation (Cayley form), then turns them
+    onto the current n; T is the spheres' mean rotation corrected onto n.
+    Rigid motions then give increments of round-off and carry the stored
+    vectors exactly, for any step; to first order in dt this is SPEC's
+    formula. (The literal formula, split about the end-of-step normal, lets a
+    spinning bond creep in tension by |r_c| (w dt)^2 / 2 per step, a
+    first-order drift that shows as an energy gain.) The kernel's docstring
+    has the formulas.
 
     At step 0 no motion has happened yet: the increments are zero and T = I.
     """

@@ -23,22 +23,47 @@ def axis_angle(axis, angle):
 
 
 def kinematics(x, v, w, r, i, j, rb, n_prev, dt):
-    """Returns (n, L_b, T, dd_n, dd_t, dphi_n, dphi_t) for every bond."""
+    """Returns (n, L_b, T, dd_n, dd_t, dphi_n, dphi_t) for every bond: SPEC's
+    v_rel dt and w_rel dt in the mid-step geometry, the mean rotation's lever
+    in Cayley form, split about the mid-step normal and turned onto the
+    current one; T the mean rotation of the spheres corrected onto n."""
     rc = x[j] - x[i]
-    n = rc / np.linalg.norm(rc, axis=1, keepdims=True)
+    unit = lambda u: u / np.linalg.norm(u, axis=1, keepdims=True)
+    n = unit(rc)
     L = np.linalg.norm(rc, axis=1) - np.sqrt(r[i] ** 2 - rb**2) - np.sqrt(r[j] ** 2 - rb**2)
-    v_rel = v[j] - v[i] - np.cross(w[i] + w[j], rc) / 2
-    w_rel = w[i] - w[j]
-    along = lambda u: n * np.sum(n * u, axis=1, keepdims=True)
-    dd_n, dphi_n = along(v_rel) * dt, along(w_rel) * dt
-    dd_t, dphi_t = v_rel * dt - dd_n, w_rel * dt - dphi_n
-    a = np.cross(n_prev, n)
-    s = np.linalg.norm(a, axis=1)
-    angle = np.arctan2(s, np.sum(n_prev * n, axis=1))
-    axis = np.where(s[:, None] > 0, a / np.where(s > 0, s, 1)[:, None], [1.0, 0, 0])
-    spin = axis_angle(n, np.sum(n * (w[i] + w[j]), axis=1) * dt / 2)
-    T = spin @ axis_angle(axis, angle)
+    D = (v[j] - v[i]) * dt
+    mid = rc - D / 2
+    m = unit(mid)
+    phi = (w[i] + w[j]) * dt / 2
+    a = np.linalg.norm(phi, axis=1, keepdims=True)
+    g = phi * np.where(a > 0, 2 * np.tan(a / 2) / np.where(a > 0, a, 1), 1.0)
+    ends = D - np.cross(g, mid)
+    apply = lambda R, u: np.einsum("bij,bj->bi", R, u)
+    along = lambda u: m * np.sum(m * u, axis=1, keepdims=True)
+    turn = rotation_between(m, n)
+    w_rel = (w[i] - w[j]) * dt
+    dd_n, dphi_n = apply(turn, along(ends)), apply(turn, along(w_rel))
+    dd_t, dphi_t = apply(turn, ends - along(ends)), apply(turn, w_rel - along(w_rel))
+    mean = rotation_vector(phi)
+    T = rotation_between(apply(mean, n_prev), n) @ mean
     return n, L, T, dd_n, dd_t, dphi_n, dphi_t
+
+
+def rotation_vector(phi):
+    """Rotation matrices of rotation vectors (..., 3)."""
+    angle = np.linalg.norm(phi, axis=-1)
+    axis = np.where(angle[..., None] > 0, phi / np.where(angle > 0, angle, 1)[..., None],
+                    [1.0, 0, 0])
+    return axis_angle(axis, angle)
+
+
+def rotation_between(a, b):
+    """Rotations about a x b taking unit vectors a onto b (axis-angle form)."""
+    c = np.cross(a, b)
+    s = np.linalg.norm(c, axis=1)
+    angle = np.arctan2(s, np.sum(a * b, axis=1))
+    axis = np.where(s[:, None] > 0, c / np.where(s > 0, s, 1)[:, None], [1.0, 0, 0])
+    return axis_angle(axis, angle)
 
 
 def maxwell(state, T, n, increments, radius, young, poisson, viscosity, length_init, dt,

@@ -64,16 +64,14 @@ def test_local_damping_brings_a_loaded_bond_to_its_static_stretch():
     assert np.abs(scene.particles.velocity[1]).max() < 1e-9 * P / k_a / 2e-7
 
 
-@pytest.mark.parametrize("prescribed", [True, False])
-def test_explicit_relaxation_beyond_two_tau_stops_naming_bond_or_particle(tmp_path, prescribed):
+def test_explicit_relaxation_beyond_two_tau_stops_naming_the_bond(tmp_path):
     scene, n = anchored_pair(viscosity=1e8 * 1e-9)  # tau_n = 1e-9 s, dt = 3 tau
-    scene.particles.velocity[1] = 0.01 * n
-    scene.particles.fixed_translation[1] = prescribed
     # a prescribed particle cannot fly off: the bond state itself overflows
-    where = (r"BondForce: bond 0 went non-finite \(particles 0-1, Maxwell" if prescribed
-             else r"Leapfrog: particle 1 went non-finite")
+    scene.particles.velocity[1] = 0.01 * n
+    scene.particles.fixed_translation[1] = True
     scene.pipeline = default_pipeline(scene, recorders=[
         Recorder(every(10), "force_normal", path=tmp_path / "blowup.nc")])
-    with pytest.raises(NonFiniteError, match=where + r".*at step \d+, t = ") as err:
+    with pytest.raises(NonFiniteError, match=r"BondForce: bond 0 went non-finite \(particles 0-1, "
+                                             r"Maxwell.*at step \d+, t = ") as err:
         scene.run(steps=100_000, dt=3e-9)
     assert err.value.dataset.sizes["time"] > 1

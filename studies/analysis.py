@@ -1,0 +1,331 @@
+"""Post-analysis of recorded runs: momentum, kinetic and stored energy, dissipation.
+
+Every function takes the ``xarray.Dataset`` a :class:`systems.Recorder` returned
+(its time-varying state: ``position``, ``velocity``, ``angular_velocity``,
+``force_normal``, ...) and the component table that holds the constants
+(:class:`components.Particles` for ``mass`` and ``inertia``,
+:class:`components.Bonds` for ``radius``, ``young``, ``poisson``, ``viscosity``,
+``length_init`` and ``broken_time``). The split is deliberate: material data
+never change during a run, so recording them every sample would only bloat
+the Dataset and its NetCDF file, while the tables are what the scene was built
+from and carry the schema's units. Any object with those attributes (a table,
+a ``types.SimpleNamespace`` of arrays, a Dataset of ``(particle,)`` or
+``(bond,)`` variables) will do.
+
+The samples must come from a Recorder placed after the forces and before the
+integrator (where :func:`engine.default_pipeline` puts it): sample ``k`` then
+holds the positions x_k and the bond state of state k (time t_k = k dt) with the
+leapfrog half-step velocities v_{k-1/2} that carried the particles from x_{k-1}
+to x_k. At step 0 the recorded velocity is the initial one, v(0): the first
+kick is a half kick, so the initial velocity is the synchronised one there.
+
+Results are ``xarray.DataArray`` objects on the sample times (coordinates
+``time`` and ``step``), so sums of them align on the samples they share.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+_STATE = ("force_normal", "force_tangential", "moment_normal", "moment_tangential")
+
+
+def linear_momentum(ds, particles):
+    """Total linear momentum sum_p m_p v_p of every sample.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Recorded ``velocity`` (time, particle, xyz) [m s-1].
+    particles : Particles
+        ``mass`` (particle,) [kg].
+
+    Returns
+    -------
+    xarray.DataArray
+        (time, xyz) [kg m s-1], from the half-step velocities v_{k-1/2}.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> ds = xr.Dataset({"velocity": (("time", "particle", "xyz"),
+    ...                               [[[1.0, 0, 0], [0, 2.0, 0]]])}, coords={"time": [0.0]})
+    >>> linear_momentum(ds, SimpleNamespace(mass=np.array([2.0, 3.0]))).values.tolist()
+    [[2.0, 6.0, 0.0]]
+    """
+    v = _values(ds, "velocity")
+    return _along_time(ds, np.einsum("p,tpx->tx", _column(particles, "mass"), v),
+                       "kg m s-1", "total linear momentum", ("xyz",))
+
+
+def angular_momentum(ds, particles, origin=(0.0, 0.0, 0.0)):
+    """Total angular momentum about ``origin``, sum_p m_p (x_p - o) x v_p + I_p w_p.
+
+    Pairs the positions x_k of a sample with the half-step velocities
+    v_{k-1/2}, w_{k-1/2} recorded with them. That is the pairing leapfrog
+    conserves exactly: since x_{k+1} - x_k is parallel to v_{k+1/2},
+    L_{k+1} = L_k + h sum_p (x_k x F_k + M_k) with the kick span h, so L
+    changes only by the net torque of state k (zero for balanced bond loads).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Recorded ``position``, ``velocity`` and ``angular_velocity``
+        (time, particle, xyz) [m, m s-1, rad s-1].
+    particles : Particles
+        ``mass`` [kg] and ``inertia`` [kg m2], (particle,).
+    origin : 3-vector [m]
+
+    Returns
+    -------
+    xarray.DataArray
+        (time, xyz) [kg m2 s-1].
+    """
+    x = _values(ds, "position") - np.asarray(origin, dtype=np.float64)
+    v, w = _values(ds, "velocity"), _values(ds, "angular_velocity")
+    m, inertia = _column(particles, "mass"), _column(particles, "inertia")
+    value = (np.einsum("p,tpx->tx", m, np.cross(x, v))
+             + np.einsum("p,tpx->tx", inertia, w))
+    return _along_time(ds, value, "kg m2 s-1", "total angular momentum", ("xyz",))
+
+
+def kinetic_energy(ds, particles, at="synchronised"):
+    """Total kinetic energy, translational plus rotational, of the samples.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Recorded ``velocity`` and ``angular_velocity`` (time, particle, xyz)
+        [m s-1, rad s-1] and the ``step`` coordinate.
+    particles : Particles
+        ``mass`` [kg] and ``inertia`` [kg m2], (particle,).
+    at : {"synchronised", "mean", "half_step"}
+        ``"synchronised"``: from v_k = (v_{k-1/2} + v_{k+1/2}) / 2 (velocity
+        Verlet's, LAMMPS's convention); ``"mean"``: the mean of the kinetic
+        energies at the two half steps around state k. Both are at t_k, like
+        the positions and the bond state; they need the sample of step k + 1,
+        so only samples followed by the next step are returned (all but the
+        last one when the Recorder samples every step). ``"half_step"``: from
+        the recorded v_{k-1/2} as they are (YADE's convention, half a step
+        behind the positions), every sample.
+
+    Returns
+    -------
+    xarray.DataArray
+        (time,) [J].
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> p = SimpleNamespace(mass=np.array([2.0]), inertia=np.array([0.5]))
+    >>> v = [[[1.0, 0, 0]], [[3.0, 0, 0]], [[5.0, 0, 0]]]
+    >>> ds = xr.Dataset({"velocity": (("time", "particle", "xyz"), v),
+    ...                  "angular_velocity": (("time", "particle", "xyz"), np.zeros((3, 1, 3)))},
+    ...                 coords={"time": [0.0, 1.0, 2.0], "step": ("time", [3, 4, 5])})
+    >>> kinetic_energy(ds, p).values.tolist()   # v_4 = (3 + 5) / 2, v_3 = (1 + 3) / 2
+    [4.0, 16.0]
+    >>> kinetic_energy(ds, p, at="mean").values.tolist()
+    [5.0, 17.0]
+    """
+    m, inertia = _column(particles, "mass"), _column(particles, "inertia")
+    v, w = _values(ds, "velocity"), _values(ds, "angular_velocity")
+
+    def energy(v, w):
+        return 0.5 * (np.einsum("p,tpx,tpx->t", m, v, v) + np.einsum("p,tpx,tpx->t", inertia, w, w))
+
+    if at == "half_step":
+        return _along_time(ds, energy(v, w), "J", "kinetic energy at the half step before")
+    if at not in ("synchronised", "mean"):
+        raise ValueError(f"kinetic_energy: at must be 'synchronised', 'mean' or 'half_step', "
+                         f"got {at!r}")
+    steps = np.asarray(ds.step.values)
+    k = np.flatnonzero(np.diff(steps) == 1)
+    if k.size == 0:
+        raise ValueError("kinetic_energy: at='synchronised' or 'mean' needs samples of "
+                         "consecutive steps (record every step, e.g. with every(1))")
+    # at step 0 the recorded velocity is v(0) itself (the first kick is a half kick)
+    start = (steps[k] == 0)[:, None, None]
+    if at == "synchronised":
+        value = energy(np.where(start, v[k], 0.5 * (v[k] + v[k + 1])),
+                       np.where(start, w[k], 0.5 * (w[k] + w[k + 1])))
+    else:
+        value = np.where(start[:, 0, 0], energy(v[k], w[k]),
+                         0.5 * (energy(v[k], w[k]) + energy(v[k + 1], w[k + 1])))
+    return _along_time(ds.isel(time=k), value, "J", f"kinetic energy ({at})")
+
+
+def bond_stiffness(bonds):
+    """The four springs of every bond (REFERENCE.md notation).
+
+    With A = pi R_b^2, I = pi R_b^4 / 4, J = 2 I and G = E / (2 (1 + nu)):
+    ``k_a`` = E A / L_init and ``k_s`` = G A / L_init [N m-1] (axial, shear),
+    ``k_b`` = E I / L_init and ``k_tor`` = G J / L_init [N m rad-1] (bending,
+    torsion).
+
+    Parameters
+    ----------
+    bonds : Bonds
+        ``radius`` [m], ``young`` [Pa], ``poisson`` [1], ``length_init`` [m],
+        (bond,).
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``k_a``, ``k_s``, ``k_b``, ``k_tor``, each (bond,).
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> b = SimpleNamespace(radius=np.array([1.0]), young=np.array([4.0 / np.pi]),
+    ...                     poisson=np.array([0.0]), length_init=np.array([2.0]))
+    >>> {k: float(v[0]) for k, v in bond_stiffness(b).items()}
+    {'k_a': 2.0, 'k_s': 1.0, 'k_b': 0.5, 'k_tor': 0.5}
+    """
+    rb, young = _column(bonds, "radius"), _column(bonds, "young")
+    shear = young / (2.0 * (1.0 + _column(bonds, "poisson")))
+    length = _column(bonds, "length_init")
+    area, bend = np.pi * rb**2, np.pi * rb**4 / 4.0
+    return {"k_a": young * area / length, "k_s": shear * area / length,
+            "k_b": young * bend / length, "k_tor": shear * 2.0 * bend / length}
+
+
+def stored_energy(ds, bonds):
+    """Elastic energy stored in the intact bonds:
+    sum_b |F_n|^2 / (2 k_a) + |F_t|^2 / (2 k_s) + |M_t|^2 / (2 k_b) + |M_n|^2 / (2 k_tor).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Recorded ``force_normal``, ``force_tangential`` (time, bond, xyz) [N],
+        ``moment_normal``, ``moment_tangential`` (time, bond, xyz) [N m], and
+        ``intact`` (time, bond) if recorded (see :func:`intact`).
+    bonds : Bonds
+        The columns of :func:`bond_stiffness` and ``broken_time`` [s].
+
+    Returns
+    -------
+    xarray.DataArray
+        (time,) [J].
+    """
+    k = bond_stiffness(bonds)
+    fn, ft, mn, mt = (_values(ds, name) for name in _STATE)
+    per_bond = (_square(fn) / (2 * k["k_a"]) + _square(ft) / (2 * k["k_s"])
+                + _square(mt) / (2 * k["k_b"]) + _square(mn) / (2 * k["k_tor"]))
+    return _along_time(ds, np.sum(per_bond * intact(ds, bonds), axis=1), "J",
+                       "elastic energy stored in the bonds")
+
+
+def dissipated_power(ds, bonds, relax_moments=False):
+    """Power dissipated by the dashpots of the intact bonds.
+
+    A Maxwell branch F' = k u' - F / tau dissipates F^2 / c with the dashpot
+    constant c = k tau. Normal: c = (E A / L_init)(eta / E) = eta A / L_init;
+    shear: c = (G A / L_init)(eta / G) = eta A / L_init as well, so per bond
+    (|F_n|^2 + |F_t|^2) L_init / (eta A). With ``relax_moments`` (M_t relaxing
+    with tau_n, M_n with tau_t) add |M_t|^2 L_init / (eta I) and
+    |M_n|^2 L_init / (eta J). Elastic bonds (eta = inf) dissipate nothing.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Recorded ``force_normal``, ``force_tangential`` (time, bond, xyz) [N]
+        (and ``moment_normal``, ``moment_tangential`` [N m] with
+        ``relax_moments``), ``intact`` (time, bond) if recorded.
+    bonds : Bonds
+        ``radius`` [m], ``viscosity`` [Pa s], ``length_init`` [m] (bond,),
+        ``broken_time`` [s].
+    relax_moments : bool
+        The ``relax_moments`` option of the :class:`~systems.bond_laws.Maxwell`
+        law that ran.
+
+    Returns
+    -------
+    xarray.DataArray
+        (time,) [W].
+    """
+    rb, eta = _column(bonds, "radius"), _column(bonds, "viscosity")
+    length = _column(bonds, "length_init")
+    area, bend = np.pi * rb**2, np.pi * rb**4 / 4.0
+    per_bond = ((_square(_values(ds, "force_normal")) + _square(_values(ds, "force_tangential")))
+                * length / (eta * area))
+    if relax_moments:
+        per_bond = per_bond + (_square(_values(ds, "moment_tangential")) * length / (eta * bend)
+                               + _square(_values(ds, "moment_normal")) * length
+                               / (eta * 2.0 * bend))
+    return _along_time(ds, np.sum(per_bond * intact(ds, bonds), axis=1), "W",
+                       "power dissipated in the bonds")
+
+
+def dissipated_energy(ds, bonds, relax_moments=False):
+    """Energy dissipated since the first sample: the trapezoidal integral over
+    the sample times of :func:`dissipated_power` (second order in the sample
+    interval; record every step for the integrator's accuracy).
+
+    Parameters and the data needed as for :func:`dissipated_power`.
+
+    Returns
+    -------
+    xarray.DataArray
+        (time,) [J], 0 at the first sample.
+    """
+    power = dissipated_power(ds, bonds, relax_moments).values
+    t = np.asarray(ds.time.values, dtype=np.float64)
+    value = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(t))])
+    return _along_time(ds, value, "J", "energy dissipated in the bonds since the first sample")
+
+
+def energies(ds, particles, bonds, kinetic="synchronised", relax_moments=False):
+    """Kinetic, stored and dissipated energy and their sum, on the samples
+    they share (see :func:`kinetic_energy` for ``kinetic``).
+
+    Returns
+    -------
+    xarray.Dataset
+        ``kinetic``, ``stored``, ``dissipated`` and ``total`` (time,) [J].
+    """
+    kin, stored, lost = xr.align(kinetic_energy(ds, particles, kinetic),
+                                 stored_energy(ds, bonds),
+                                 dissipated_energy(ds, bonds, relax_moments), join="inner")
+    parts = xr.Dataset({"kinetic": kin, "stored": stored, "dissipated": lost})
+    parts["total"] = parts.kinetic + parts.stored + parts.dissipated
+    parts.total.attrs = {"units": "J", "long_name": "kinetic + stored + dissipated energy"}
+    return parts
+
+
+def intact(ds, bonds):
+    """Whether each bond transmitted load at each sample, (time, bond) bool:
+    the recorded ``intact`` if there is one, else from the table's
+    ``broken_time`` (a bond is broken from the state it broke on; the Recorder
+    runs after BondBreakage in the default pipeline)."""
+    if "intact" in ds:
+        return np.asarray(ds.intact.values, dtype=bool)
+    broken = _column(bonds, "broken_time")
+    t = np.asarray(ds.time.values, dtype=np.float64)
+    return ~(t[:, None] >= broken[None, :])
+
+
+def _column(table, name):
+    try:
+        return np.asarray(getattr(table, name), dtype=np.float64)
+    except AttributeError:
+        raise AttributeError(f"studies.analysis: the table has no column {name!r}") from None
+
+
+def _values(ds, name):
+    if name not in ds:
+        raise KeyError(f"studies.analysis: the Dataset has no {name!r}; record it "
+                       f"(Recorder(..., {name!r}, ...))")
+    return np.asarray(ds[name].values, dtype=np.float64)
+
+
+def _square(vectors):
+    return np.einsum("...x,...x->...", vectors, vectors)
+
+
+def _along_time(ds, value, units, long_name, dims=()):
+    coords = {"time": ds.time.values}
+    if "step" in ds.coords:
+        coords["step"] = ("time", ds.step.values)
+    return xr.DataArray(value, dims=("time", *dims), coords=coords,
+                        attrs={"units": units, "long_name": long_name})
