@@ -1,14 +1,15 @@
-"""default_pipeline: the usual order of systems for a bonded scene."""
+"""default_pipeline: the usual order of systems for a scene."""
 
 from __future__ import annotations
 
 
 def default_pipeline(scene, law=None, breakage=True, damping=0.0, gravity=None, loads=(),
-                     recorders=()):
-    """The standard pipeline for a bonded scene, as a list to edit or use::
+                     recorders=(), contact=None, skin=None):
+    """The standard pipeline, as a list to edit or use::
 
-        BondKinematics, BondForce(law), [BondBreakage], [Gravity], *loads,
-        [LocalDamping], *recorders, Leapfrog
+        [NeighbourSearch, ContactForce(contact)], BondKinematics, BondForce(law),
+        [BondBreakage], [Gravity], *loads, [LocalDamping], *recorders,
+        Leapfrog, [WallMotion]
 
     Parameters
     ----------
@@ -24,6 +25,12 @@ def default_pipeline(scene, law=None, breakage=True, damping=0.0, gravity=None, 
     loads : systems adding external forces (e.g. PointLoad)
     recorders : Recorder systems; they sit after the forces and before the
         integrator, so a sample holds positions and forces of one instant.
+    contact : contact law, optional
+        HertzMindlin or LinearSpringDashpot for unbonded contacts (particles
+        and walls); None leaves the neighbour search and contacts out.
+    skin : float, optional
+        Verlet skin [m] of the neighbour search (default: a fifth of the
+        smallest particle radius).
 
     Examples
     --------
@@ -31,11 +38,17 @@ def default_pipeline(scene, law=None, breakage=True, damping=0.0, gravity=None, 
     >>> default_pipeline(Scene(), breakage=False)
     [BondKinematics(), BondForce(Maxwell(relaxation='explicit', relax_moments=False)), Leapfrog()]
     """
-    from systems import (BondBreakage, BondForce, BondKinematics, Gravity, Leapfrog,
-                         LocalDamping)
+    from systems import (BondBreakage, BondForce, BondKinematics, ContactForce, Gravity,
+                         Leapfrog, LocalDamping, NeighbourSearch, WallMotion)
     from systems.bond_laws import Maxwell
 
-    pipeline = [BondKinematics(), BondForce(Maxwell() if law is None else law)]
+    pipeline = []
+    if contact is not None:
+        if skin is None:
+            radii = scene.tables["particles"].radius if "particles" in scene.tables else []
+            skin = 0.2 * min(radii) if len(radii) else 1e-3
+        pipeline += [NeighbourSearch(skin), ContactForce(contact)]
+    pipeline += [BondKinematics(), BondForce(Maxwell() if law is None else law)]
     if breakage:
         pipeline.append(BondBreakage())
     if gravity is not None:
@@ -45,4 +58,6 @@ def default_pipeline(scene, law=None, breakage=True, damping=0.0, gravity=None, 
         pipeline.append(LocalDamping(damping))
     pipeline += list(recorders)
     pipeline.append(Leapfrog())
+    if "walls" in scene.tables:
+        pipeline.append(WallMotion())
     return pipeline

@@ -69,6 +69,11 @@ def check(pipeline, tables) -> Plan:
     for s in pipeline:
         reason = s.skip_reason(tables)
         rows.append(PlanRow(s, reason is None, reason or ""))
+    for r in reversed(rows):  # later consumers decide whether a producer runs
+        if r.runs and r.system.on_demand:
+            later = [o.system for o in rows[rows.index(r) + 1:] if o.runs]
+            if not any(ref in o.reads for o in later for ref in r.system.writes):
+                r.runs, r.reason = False, "nothing later in the pipeline reads its output"
     active = [r.system for r in rows if r.runs]
 
     def column(s, ref):

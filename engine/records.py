@@ -11,7 +11,7 @@ import xarray as xr
 #: Dimension names of a column's per-row shape.
 _ROW_DIMS = {(): (), (3,): ("xyz",), (3, 3): ("xyz", "xyz_")}
 #: Entity dimension of each table.
-ENTITY_DIM = {"particles": "particle", "bonds": "bond"}
+ENTITY_DIM = {"particles": "particle", "bonds": "bond", "walls": "wall"}
 
 
 def variable_dims(table: str, column) -> tuple[str, ...]:

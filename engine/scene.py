@@ -73,6 +73,10 @@ class Scene:
         """Check the pipeline and return its :class:`~engine.pipeline.Plan`;
         print the table of systems, triggers, reads, writes and run/skipped
         unless ``show`` is False. Raises PipelineError if it cannot run."""
+        for system in self.pipeline:
+            for name, table in system.provides.items():
+                if name not in self.tables:
+                    self.add(table())
         plan = check(self.pipeline, self.tables)
         if show:
             print(plan)
@@ -120,12 +124,18 @@ class Scene:
         active = plan.active
         clock = self.clock
         clock.dt = dt
-        views = [View(s, self.tables, clock) for s in active]
+        tables = list(self.tables.values())
+
+        def bind():
+            """Views and accumulator arrays of the tables as they are now."""
+            return ([View(s, self.tables, clock) for s in active],
+                    [t._data[c.name] for t in tables for c in t.schema if c.accumulator],
+                    [t.version for t in tables])
+
+        views, accumulators, versions = bind()
         triggers = [s.trigger for s in active]
         advancing = [s.advances_time for s in active]
-        accumulators = [t._data[c.name] for t in self.tables.values() for c in t.schema
-                        if c.accumulator]
-        versions = [t.version for t in self.tables.values()]
+        restructuring = [bool(s.restructures) for s in active]
         t0, s0 = clock.time, clock.step
         bar = tqdm(total=steps, disable=(not sys.stderr.isatty() or steps < 10_000)
                    if progress is None else not progress, unit="step", leave=False)
@@ -143,17 +153,16 @@ class Scene:
                 for a in accumulators:
                     a.fill(0.0)
                 moved = False
-                for s, view, trigger, adv in zip(active, views, triggers, advancing):
-                    if trigger(clock.step, clock.time, dt):
-                        s.run(view)
-                    if adv:
+                for n, s in enumerate(active):
+                    if triggers[n](clock.step, clock.time, dt):
+                        s.run(views[n])
+                        if restructuring[n] and [t.version for t in tables] != versions:
+                            views, accumulators, versions = bind()
+                    if advancing[n]:
                         advance(k)
                         moved = True
                 if not moved:
                     advance(k)
-                if [t.version for t in self.tables.values()] != versions:
-                    views = [View(s, self.tables, clock) for s in active]
-                    versions = [t.version for t in self.tables.values()]
                 if k % chunk == 0:
                     bar.update(chunk)
         except NonFiniteError as err:

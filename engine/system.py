@@ -27,6 +27,14 @@ class System:
     advances_time : bool
         The system moves the state on by ``dt`` (an integrator); systems after
         it in the pipeline see the new step index and time.
+    restructures : tuple of str
+        Tables whose rows the system may replace (``view.<table>.table``
+        gives the table itself); the engine refreshes every view after it.
+    provides : dict of str to Table class
+        Tables the system fills, created empty when the scene lacks them.
+    on_demand : bool
+        The system only produces data for others: the plan drops it when no
+        running system reads what it writes.
 
     Systems hold only their options (and a trigger), never scene data.
 
@@ -48,6 +56,9 @@ class System:
     writes: tuple[str, ...] = ()
     accumulates: tuple[str, ...] = ()
     advances_time: bool = False
+    restructures: tuple[str, ...] = ()
+    provides: dict = {}
+    on_demand: bool = False
 
     def __init__(self, trigger: Trigger | None = None):
         self.trigger = always if trigger is None else trigger
@@ -92,9 +103,11 @@ class Clock:
 class TableView:
     """The columns of one table that a system declared, as attributes."""
 
-    def __init__(self, system_name, table, readable, writable):
+    def __init__(self, system_name, table, readable, writable, restructure=False):
         self._system = system_name
         self._table = table
+        if restructure:
+            self.table = table
         for name in readable:
             a = table._data[name].view()
             a.flags.writeable = False
@@ -125,9 +138,11 @@ class View:
             for ref in refs:
                 table, column = ref.split(".")
                 cols.setdefault(table, (set(), set()))[mode == "w"].add(column)
+        for table in system.restructures:
+            cols.setdefault(table, (set(), set()))
         for table, (readable, writable) in cols.items():
             setattr(self, table, TableView(system.name, tables[table], readable - writable,
-                                           writable))
+                                           writable, table in system.restructures))
 
     step = property(lambda self: self._clock.step)
     time = property(lambda self: self._clock.time)
@@ -136,7 +151,7 @@ class View:
 
     def non_finite(self, table: str, row: int, detail: str = "") -> NonFiniteError:
         """The error to raise when row ``row`` of ``table`` went non-finite."""
-        what = {"particles": "particle", "bonds": "bond"}.get(table, table)
+        what = {"particles": "particle", "bonds": "bond", "walls": "wall"}.get(table, table)
         return NonFiniteError(
             f"{self._system}: {what} {row} went non-finite{' (' + detail + ')' if detail else ''}"
             f" at step {self.step}, t = {self.time:.6g} s"

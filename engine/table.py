@@ -176,6 +176,17 @@ class Table:
         self.version += 1
         return range(start, start + n)
 
+    def replace(self, **columns) -> range:
+        """Replace every row by new ones (a structural change, for the engine
+        and for systems that declare the table in ``restructures``)."""
+        old = self._data
+        self._data = {c.name: c.empty(0) for c in self.schema}
+        try:
+            return self.add(**columns)
+        except Exception:
+            self._data = old
+            raise
+
     def _count(self, columns) -> int:
         counts = {}
         for name, values in columns.items():

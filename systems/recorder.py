@@ -5,25 +5,29 @@ from __future__ import annotations
 from importlib import metadata
 
 from components import Bonds, Particles
+from components.contacts import Walls
 from engine.records import (ENTITY_DIM, NetCDFStream, build_dataset, variable_attrs,
                             variable_dims)
 from engine.system import System
 from engine.triggers import Trigger, every
 
-_SCHEMAS = {"particles": Particles, "bonds": Bonds}
+_SCHEMAS = {"particles": Particles, "bonds": Bonds, "walls": Walls}
 #: Columns recorded once per bond (their latest value), not per sample.
 _UNTIMED = {"bonds.broken_time"}
 
 
 def _resolve(name: str) -> str:
+    """A plain column name is looked up in particles and bonds; wall columns
+    (and names in both) are written with their table, as "walls.force"."""
     if "." in name:
         return name
-    owners = [t for t, cls in _SCHEMAS.items() if any(c.name == name for c in cls.schema)]
+    owners = [t for t in ("particles", "bonds")
+              if any(c.name == name for c in _SCHEMAS[t].schema)]
     if len(owners) != 1:
         raise ValueError(
             f"Recorder: column {name!r} is "
             + (f"in both {' and '.join(owners)}; write {owners[0]}.{name}" if owners
-               else "in no table (particles or bonds)")
+               else "in neither particles nor bonds (wall columns read walls.NAME)")
         )
     return f"{owners[0]}.{name}"
 

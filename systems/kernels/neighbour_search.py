@@ -101,3 +101,35 @@ def pairs_within_gap(position, radius, tolerance):
     out = np.empty((_scan_gap_pairs(position, radius, tolerance, cell, empty), 2), np.int64)
     _scan_gap_pairs(position, radius, tolerance, cell, out)
     return out[np.lexsort((out[:, 1], out[:, 0]))]
+
+
+@numba.njit(cache=True)
+def max_displacement(position, reference):
+    """Largest |position - reference| over rows [m]; (n, 3) float64 each."""
+    worst = 0.0
+    for p in range(position.shape[0]):
+        d2 = 0.0
+        for d in range(3):
+            e = position[p, d] - reference[p, d]
+            d2 += e * e
+        worst = max(worst, d2)
+    return np.sqrt(worst)
+
+
+def verlet_pairs(position, radius, skin, capacity):
+    """Pairs (p, q), p < q, with surface gap < skin, sorted; and the capacity
+    used. The scan fills a preallocated buffer; when the buffer is too small it
+    is grown and the scan redone, so callers never see an overflow."""
+    position = np.ascontiguousarray(position, dtype=np.float64)
+    if len(radius) < 2:
+        return np.empty((0, 2), dtype=np.int64), capacity
+    span = float(np.max(np.ptp(position, axis=0)))
+    cell = max(2.0 * radius.max() + skin, span / len(radius) ** (1 / 3), 1e-300)
+    while True:
+        out = np.empty((capacity, 2), dtype=np.int64)
+        count = _scan_gap_pairs(position, radius, skin, cell, out)
+        if count <= capacity:
+            break
+        capacity = int(1.5 * count) + 16
+    out = out[:count]
+    return out[np.lexsort((out[:, 1], out[:, 0]))], capacity

@@ -55,7 +55,7 @@ def test_netcdf_round_trip_is_identical(tmp_path):
 def test_ambiguous_or_unknown_names():
     with pytest.raises(ValueError, match="in both particles and bonds; write particles.radius"):
         Recorder(every(1), "radius")
-    with pytest.raises(ValueError, match="'colour' is in no table"):
+    with pytest.raises(ValueError, match="'colour' is in neither particles nor bonds"):
         Recorder(every(1), "colour")
 
 

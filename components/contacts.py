@@ -1,0 +1,75 @@
+"""Tables of unbonded contacts and walls."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from engine.table import Column, Table, TableError
+
+_HISTORY = Column("spring", shape=(3,), unit="N", default=0.0,
+                  doc="tangential spring force on the particle (contact history)")
+_OVERLAP = Column("overlap", unit="m", doc="overlap of the surfaces (negative: a gap)")
+
+
+class Contacts(Table):
+    """Candidate particle-particle contacts: the Verlet list of
+    :class:`systems.NeighbourSearch` (pairs closer than the skin), one row per
+    pair i < j, sorted. The search rebuilds the rows; every other column is
+    carried over per pair, so the tangential history survives rebuilds.
+    """
+
+    name = "contacts"
+    #: What the last build saw (positions, capacity, build count), or None.
+    build = None
+    schema = (
+        Column("i", dtype=np.int64, doc="first particle", check="nonnegative"),
+        Column("j", dtype=np.int64, doc="second particle", check="nonnegative"),
+        _HISTORY,
+        _OVERLAP,
+        Column("force", shape=(3,), unit="N", doc="contact force on particle i"),
+    )
+
+
+class WallContacts(Table):
+    """Candidate particle-wall contacts (particles within the skin of a wall)."""
+
+    name = "wall_contacts"
+    schema = (
+        Column("wall", dtype=np.int64, doc="wall", check="nonnegative"),
+        Column("particle", dtype=np.int64, doc="particle", check="nonnegative"),
+        _HISTORY,
+        _OVERLAP,
+        Column("force", shape=(3,), unit="N", doc="contact force on the particle"),
+    )
+
+
+class Walls(Table):
+    """Infinite planes through ``point`` with unit ``normal`` pointing to the
+    side where the particles are; they move with ``velocity`` (see
+    :class:`systems.WallMotion`). ``force`` is the reaction: the total force
+    the particles exert on the wall in the step.
+
+    >>> w = Walls()
+    >>> w.add(point=[0, 0, 0], normal=[0, 0, 2])
+    range(0, 1)
+    >>> w.normal[0].tolist()
+    [0.0, 0.0, 1.0]
+    """
+
+    name = "walls"
+    schema = (
+        Column("point", shape=(3,), unit="m", doc="a point of the plane", check="finite"),
+        Column("normal", shape=(3,), doc="unit normal towards the particles", check="finite"),
+        Column("velocity", shape=(3,), unit="m s-1", default=0.0, check="finite",
+               doc="prescribed velocity"),
+        Column("force", shape=(3,), unit="N", default=0.0, accumulator=True,
+               doc="force of the particles on the wall"),
+    )
+
+    def add(self, point, normal, **columns) -> range:
+        """Append walls; ``normal`` is normalised."""
+        n = np.atleast_2d(np.asarray(normal, dtype=np.float64))
+        size = np.linalg.norm(n, axis=1, keepdims=True)
+        if not np.all(size > 0) or not np.all(np.isfinite(size)):
+            raise TableError(f"Walls.normal: must be a finite non-zero vector, got {normal!r}")
+        return Table.add(self, point=point, normal=n / size, **columns)
