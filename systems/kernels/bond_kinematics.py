@@ -11,11 +11,11 @@ from systems.kernels.vector import cross, dot
 
 
 @numba.njit(cache=True)
-def align(m, n, out):
+def align(m, n, out, a):
     """The rotation taking unit vector m onto unit vector n about m x n
     (Rodrigues: c I + [a]x + a a^T / (1 + c), a = m x n, c = m . n), into
-    the (3, 3) ``out``; a half turn about an axis normal to m when n = -m."""
-    a = np.empty(3)
+    the (3, 3) ``out`` (``a``: a (3,) scratch array); a half turn about an
+    axis normal to m when n = -m."""
     cross(m, n, a)
     c = dot(m, n)
     if c > -1.0 + 1e-12:
@@ -31,7 +31,7 @@ def align(m, n, out):
         out[1, 2] -= a[0]
         out[2, 1] += a[0]
     else:
-        e = np.zeros(3)
+        e = np.zeros(3)  # practically never: no allocation on the usual path
         e[0 if abs(m[0]) < 0.9 else 1] = 1.0
         cross(m, e, a)
         s2 = dot(a, a)
@@ -57,14 +57,12 @@ def spin(n, phi, out):
 
 
 @numba.njit(cache=True)
-def rotation(phi, out):
+def rotation(phi, out, axis):
     """The rotation by the rotation vector phi (angle |phi| about phi / |phi|),
-    into (3, 3) ``out``."""
+    into (3, 3) ``out`` (``axis``: a (3,) scratch array)."""
     angle = math.sqrt(dot(phi, phi))
-    axis = np.zeros(3)
-    if angle > 0.0:
-        for d in range(3):
-            axis[d] = phi[d] / angle
+    for d in range(3):
+        axis[d] = phi[d] / angle if angle > 0.0 else 0.0
     spin(axis, angle, out)
 
 
@@ -116,6 +114,7 @@ def bond_kinematics(position, velocity, angular_velocity, particle_radius, i, j,
     wr = np.empty(3)
     delta = np.empty(3)
     turned = np.empty(3)
+    scratch = np.empty(3)
     mean = np.empty((3, 3))
     half = np.empty((3, 3))
     rest = np.empty((3, 3))
@@ -147,16 +146,16 @@ def bond_kinematics(position, velocity, angular_velocity, particle_radius, i, j,
         for d in range(3):
             delta[d] -= sv * mid[d]
             wr[d] -= sw * mid[d]
-        align(mid, n, half)
+        align(mid, n, half, scratch)
         for d in range(3):
             increment_normal[b, d] = sv * n[d]
             increment_twist[b, d] = sw * n[d]
             increment_tangential[b, d] = dot(half[d], delta)
             increment_bend[b, d] = dot(half[d], wr)
-        rotation(phi, mean)
+        rotation(phi, mean, scratch)
         for d in range(3):
             turned[d] = dot(mean[d], normal[b])
-        align(turned, n, rest)
+        align(turned, n, rest, scratch)
         for r in range(3):
             for s in range(3):
                 frame_rotation[b, r, s] = (rest[r, 0] * mean[0, s] + rest[r, 1] * mean[1, s]

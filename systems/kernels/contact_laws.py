@@ -85,7 +85,7 @@ def _tangential_stiffness(overlap, r_eff, kind, stiffness):
 @numba.njit(cache=True)
 def contact_pair(n, overlap, v_rel, w_i, w_j, lever_i, lever_j, m_eff, r_eff, spring, dt,
                  kind, k_n, k_t, damping, friction, rolling, out_force, out_torque_i,
-                 out_torque_j):
+                 out_torque_j, scratch):
     """One contact: the force on sphere i and the torques on both.
 
     n : (3,) unit normal from i to j; overlap > 0 [m]
@@ -96,7 +96,8 @@ def contact_pair(n, overlap, v_rel, w_i, w_j, lever_i, lever_j, m_eff, r_eff, sp
     dt : motion span of the step [s]; kind : 0 Hertz-Mindlin, 1 linear
     k_n, k_t : E*, G* [Pa] (Hertz) or spring constants [N/m] (linear)
     damping : gamma / sqrt(a) of impact_damping; friction, rolling : coefficients
-    out_force (3,), out_torque_i (3,), out_torque_j (3,) are written.
+    out_force (3,), out_torque_i (3,), out_torque_j (3,) are written;
+    scratch : (4, 3) float64 work space (no allocation per contact).
     """
     elastic, s_n = _normal_law(overlap, r_eff, kind, k_n)
     vn = v_rel[0] * n[0] + v_rel[1] * n[1] + v_rel[2] * n[2]
@@ -113,13 +114,12 @@ def contact_pair(n, overlap, v_rel, w_i, w_j, lever_i, lever_j, m_eff, r_eff, sp
     if new > 0.0:
         for d in range(3):
             spring[d] *= old / new
-    vt = np.empty(3)
+    vt, ft, nxf, wr = scratch[0], scratch[1], scratch[2], scratch[3]
     for d in range(3):
         vt[d] = v_rel[d] - vn * n[d]
         spring[d] += s_t * vt[d] * dt
     size = math.sqrt(spring[0] ** 2 + spring[1] ** 2 + spring[2] ** 2)
     limit = friction * f_n
-    ft = np.empty(3)
     if size > limit:  # sliding: the spring carries the Coulomb force, no dashpot
         scale = limit / size if size > 0.0 else 0.0
         for d in range(3):
@@ -132,7 +132,6 @@ def contact_pair(n, overlap, v_rel, w_i, w_j, lever_i, lever_j, m_eff, r_eff, sp
         out_force[d] = -f_n * n[d] + ft[d]
     # torques of the tangential force at the contact point: i's arm is
     # lever_i n, j's is -lever_j n and j feels -ft
-    nxf = np.empty(3)
     nxf[0] = n[1] * ft[2] - n[2] * ft[1]
     nxf[1] = n[2] * ft[0] - n[0] * ft[2]
     nxf[2] = n[0] * ft[1] - n[1] * ft[0]
@@ -140,7 +139,6 @@ def contact_pair(n, overlap, v_rel, w_i, w_j, lever_i, lever_j, m_eff, r_eff, sp
         out_torque_i[d] = lever_i * nxf[d]
         out_torque_j[d] = lever_j * nxf[d]
     if rolling > 0.0:  # constant directional rolling resistance, as MUSEN
-        wr = np.empty(3)
         for d in range(3):
             wr[d] = w_i[d] - w_j[d]
         size = math.sqrt(wr[0] ** 2 + wr[1] ** 2 + wr[2] ** 2)
@@ -169,6 +167,7 @@ def particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, 
     f = np.empty(3)
     t_i = np.empty(3)
     t_j = np.empty(3)
+    scratch = np.empty((4, 3))
     for c in range(i.shape[0]):
         p, q = i[c], j[c]
         d2 = 0.0
@@ -190,7 +189,7 @@ def particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, 
         contact_pair(n, delta, v_rel, angular_velocity[p], angular_velocity[q], lp, lq,
                      mass[p] * mass[q] / (mass[p] + mass[q]),
                      radius[p] * radius[q] / (radius[p] + radius[q]), spring[c], dt, kind,
-                     k_n, k_t, damping, friction, rolling, f, t_i, t_j)
+                     k_n, k_t, damping, friction, rolling, f, t_i, t_j, scratch)
         for d in range(3):
             pair_force[c, d] = f[d]
             force[p, d] += f[d]
@@ -229,6 +228,7 @@ def wall_contacts(position, velocity, angular_velocity, radius, mass, point, nor
     t_i = np.empty(3)
     t_j = np.empty(3)
     still = np.zeros(3)
+    scratch = np.empty((4, 3))
     for c in range(wall.shape[0]):
         w, p = wall[c], particle[c]
         h = 0.0
@@ -246,7 +246,8 @@ def wall_contacts(position, velocity, angular_velocity, radius, mass, point, nor
         _contact_velocity(wall_velocity[w], still, 0.0, velocity[p], angular_velocity[p], lp,
                           n, v_rel)
         contact_pair(n, delta, v_rel, angular_velocity[p], still, lp, 0.0, mass[p], radius[p],
-                     spring[c], dt, kind, k_n, k_t, damping, friction, rolling, f, t_i, t_j)
+                     spring[c], dt, kind, k_n, k_t, damping, friction, rolling, f, t_i, t_j,
+                     scratch)
         for d in range(3):
             pair_force[c, d] = f[d]
             force[p, d] += f[d]

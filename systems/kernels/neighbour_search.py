@@ -49,8 +49,8 @@ def _scan_gap_pairs(position, radius, tolerance, cell_size, out):
     order, start, dims, origin = _cell_sort(position, cell_size)
     count = 0
     n = position.shape[0]
+    cp = np.empty(3, dtype=np.int64)
     for p in range(n):
-        cp = np.empty(3, dtype=np.int64)
         for d in range(3):
             cp[d] = min(int((position[p, d] - origin[d]) / cell_size), dims[d] - 1)
         for dz in range(-1, 2):
