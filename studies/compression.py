@@ -75,11 +75,11 @@ def run(out=".", smoke=False, strain=None):
     t0 = time.perf_counter()
     ds = scene.run(until=strain * height / speed, dt=dt)
     elapsed = time.perf_counter() - t0
-    gap = ds["point"].isel(wall=1, xyz=2) - ds["point"].isel(wall=0, xyz=2)
+    gap = ds["wall_point"].isel(wall=1, xyz=2) - ds["wall_point"].isel(wall=0, xyz=2)
     displacement = gap[0] - gap
     ds["displacement"] = displacement.assign_attrs(units="m", long_name="top wall travel")
     ds["strain"] = (displacement / height).assign_attrs(units="1", long_name="nominal strain")
-    ds["wall_force"] = ds["force"].isel(wall=1, xyz=2).assign_attrs(
+    ds["top_force"] = ds["wall_force"].isel(wall=1, xyz=2).assign_attrs(
         units="N", long_name="force of the agglomerate on the top wall (compression > 0)")
     ds["broken_fraction"] = (1 - ds["intact"].mean("bond")).assign_attrs(
         units="1", long_name="fraction of bonds broken")
@@ -87,17 +87,17 @@ def run(out=".", smoke=False, strain=None):
                     speed_m_s=speed, run_time_s=elapsed)
 
     fig, (a, b) = figure(nrows=2, figsize=(6, 6), sharex=True)
-    a.plot(ds.strain, ds.wall_force, "-", lw=1)
+    a.plot(ds.strain, ds.top_force, "-", lw=1)
     a.set(ylabel="top wall force [N]",
           title=f"Uniaxial compression: {len(scene.particles)} spheres, "
                 f"{len(scene.bonds)} Maxwell bonds")
     b.plot(ds.strain, ds.broken_fraction, "-", color="C3", lw=1)
     b.set(xlabel="nominal strain (wall travel / height)", ylabel="broken bond fraction")
     save(fig, out, "compression.png")
-    peak = int(np.argmax(ds.wall_force.values))
+    peak = int(np.argmax(ds.top_force.values))
     print(f"compression: {len(scene.particles)} particles, {len(scene.bonds)} bonds, "
           f"{scene.step} steps of {dt:.3g} s in {elapsed:.1f} s")
-    print(f"  peak force {float(ds.wall_force[peak]):.4g} N at strain "
+    print(f"  peak force {float(ds.top_force[peak]):.4g} N at strain "
           f"{float(ds.strain[peak]):.3f}; broken fraction at the end "
           f"{float(ds.broken_fraction[-1]):.3f}")
     return ds

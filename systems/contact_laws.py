@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 from systems.kernels.contact_laws import impact_damping
+
+# solving the impact takes a fraction of a second; laws are built often
+_impact_damping = functools.lru_cache(maxsize=256)(impact_damping)
 
 HERTZ, LINEAR = 0, 1
 
@@ -30,7 +34,7 @@ class _ContactLaw:
         self.rolling_friction = _coefficient(f"{name}.rolling_friction", rolling_friction,
                                              0.0, math.inf, True)
         # dashpot sqrt(m* S) times this gives the set restitution exactly
-        self.damping = impact_damping(self.restitution, self.exponent) / math.sqrt(self.exponent)
+        self.damping = _impact_damping(self.restitution, self.exponent) / math.sqrt(self.exponent)
 
     def arguments(self):
         """(kind, k_n, k_t, damping, friction, rolling) for the kernels."""

@@ -43,7 +43,9 @@ class Recorder(System):
     """Sample columns on a trigger into an ``xarray.Dataset``.
 
     Dims are (time, particle, xyz) and (time, bond, xyz); ``broken_time`` is
-    (bond,) with its latest value. Variables carry CF ``units`` and
+    (bond,) with its latest value. Variables take their column's name; wall
+    columns (and a second column of a name already used) are named by entity
+    and column: "walls.force" is recorded as ``wall_force`` (time, wall, xyz). Variables carry CF ``units`` and
     ``long_name`` from the schemas; attrs carry the run metadata (dt, the
     pipeline plan, the package version, the seed). With ``path`` every sample
     is appended to a NetCDF4 file and flushed, so an interrupted run keeps what
@@ -76,6 +78,15 @@ class Recorder(System):
             raise ValueError("Recorder: name at least one column to record")
         self.reads = tuple(dict.fromkeys(_resolve(c) for c in columns))
         self.requires = tuple(dict.fromkeys(r.split(".")[0] for r in self.reads))
+        # variables are named by their column ("position"); a wall column, or
+        # a second column of the same name, by entity and column ("wall_force")
+        self._columns = []
+        for ref in self.reads:
+            table, column = ref.split(".")
+            taken = {v for v, _, _ in self._columns}
+            plain = table in ("particles", "bonds") and column not in taken
+            self._columns.append((column if plain else f"{ENTITY_DIM[table]}_{column}", table,
+                                  column))
         self.path = path
         self._stream = None
         self._variables = None
@@ -94,18 +105,17 @@ class Recorder(System):
         tables = scene.tables
         sizes = {"xyz": 3, "xyz_": 3}
         variables = {}
-        for ref in self.reads:
-            t, name = ref.split(".")
+        for var, t, name in self._columns:
             column = tables[t].column(name)
             sizes[ENTITY_DIM[t]] = len(tables[t])
-            variables[name] = (variable_dims(t, column), column.dtype, variable_attrs(column),
-                               ref not in _UNTIMED)
+            variables[var] = (variable_dims(t, column), column.dtype, variable_attrs(column),
+                              f"{t}.{name}" not in _UNTIMED)
         if self._variables is None:
             self._variables, self._sizes = variables, sizes
             self._times, self._steps = [], []
             # untimed columns hold their latest value from the start
-            self._samples = {name: [] if timed else tables[ref.split(".")[0]]._data[name].copy()
-                             for ref, (name, (*_, timed)) in zip(self.reads, variables.items())}
+            self._samples = {var: [] if variables[var][3] else tables[t]._data[name].copy()
+                             for var, t, name in self._columns}
         elif (variables, sizes) != (self._variables, self._sizes):
             raise ValueError("Recorder: the recorded tables changed size between runs; "
                              "use a new Recorder")
@@ -115,7 +125,6 @@ class Recorder(System):
             "viscobond_version": _version(),
             "seed": scene.seed,
         }
-        self._tables = {name: ref.split(".")[0] for name, ref in zip(variables, self.reads)}
         if self.path is not None:
             if self._stream is None:
                 self._stream = NetCDFStream(self.path, variables, sizes, self._attrs)
@@ -124,13 +133,13 @@ class Recorder(System):
 
     def run(self, view):
         values = {}
-        for name, (_, _, _, timed) in self._variables.items():
-            a = getattr(getattr(view, self._tables[name]), name).copy()
-            values[name] = a
-            if timed:
-                self._samples[name].append(a)
+        for var, t, name in self._columns:
+            a = getattr(getattr(view, t), name).copy()
+            values[var] = a
+            if self._variables[var][3]:
+                self._samples[var].append(a)
             else:
-                self._samples[name] = a
+                self._samples[var] = a
         self._times.append(view.time)
         self._steps.append(view.step)
         if self._stream is not None:

@@ -10,7 +10,7 @@ import numpy as np
 from systems.kernels.vector import cross, dot
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def align(m, n, out, a):
     """The rotation taking unit vector m onto unit vector n about m x n
     (Rodrigues: c I + [a]x + a a^T / (1 + c), a = m x n, c = m . n), into
@@ -40,7 +40,7 @@ def align(m, n, out, a):
                 out[r, s] = 2.0 * a[r] * a[s] / s2 - (1.0 if r == s else 0.0)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def spin(n, phi, out):
     """The rotation by angle phi about unit vector n, into (3, 3) ``out``."""
     co, si = math.cos(phi), math.sin(phi)
@@ -56,7 +56,7 @@ def spin(n, phi, out):
     out[2, 1] += si * n[0]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def rotation(phi, out, axis):
     """The rotation by the rotation vector phi (angle |phi| about phi / |phi|),
     into (3, 3) ``out`` (``axis``: a (3,) scratch array)."""

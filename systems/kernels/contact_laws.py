@@ -10,8 +10,9 @@ import numpy as np
 
 @numba.njit(cache=True, inline="always")
 def _impact_acc(x, u, gamma, a, b):
-    """x'' of the dimensionless impact, the contact force clamped at >= 0."""
-    if x <= 0.0:
+    """x'' of the dimensionless impact, the contact force clamped at >= 0
+    (at x = 0 the linear dashpot already acts: its force jumps on at impact)."""
+    if x < 0.0:
         return 0.0
     return min(0.0, -(x**a) - gamma * x**b * u)
 
@@ -26,12 +27,14 @@ def impact_restitution(gamma, a):
     sqrt(m S), S = dF/dd the contact stiffness (Hertz a = 3/2, linear a = 1),
     whose restitution is independent of the impact velocity. The force is
     clamped at zero (no attraction), so the spheres part when it vanishes.
-    Classical RK4 with 1/5000 of the undamped contact duration per step.
+    Classical RK4 with about 1/30000 of the undamped contact duration per
+    step, and 100 times finer while x < 1e-3, where the Hertz dashpot's
+    x^(1/4) is singular: the restitution is good to about 1e-9.
     """
     b = 0.5 * (a - 1.0)
-    h = 6e-4
     x, u = 0.0, 1.0
-    for _ in range(1_000_000):
+    for _ in range(10_000_000):
+        h = 1e-6 if x < 1e-3 else 1e-4
         k1x, k1u = u, _impact_acc(x, u, gamma, a, b)
         k2x = u + 0.5 * h * k1u
         k2u = _impact_acc(x + 0.5 * h * k1x, k2x, gamma, a, b)
@@ -41,7 +44,7 @@ def impact_restitution(gamma, a):
         k4u = _impact_acc(x + h * k3x, k4x, gamma, a, b)
         x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
         u += h / 6.0 * (k1u + 2.0 * k2u + 2.0 * k3u + k4u)
-        if u < 0.0 and (x <= 0.0 or _impact_acc(x, u, gamma, a, b) == 0.0):
+        if u < 0.0 and (x < 0.0 or _impact_acc(x, u, gamma, a, b) == 0.0):
             return -u
     return -u
 

@@ -10,7 +10,7 @@ def test_smoke_compression_breaks_the_agglomerate(tmp_path):
     assert (tmp_path / "compression.png").stat().st_size > 1000
     with xr.open_dataset(tmp_path / "compression.nc") as disk:
         assert disk.sizes["wall"] == 2 and disk.sizes["bond"] == ds.sizes["bond"]
-    force, broken = ds.wall_force.values, ds.broken_fraction.values
+    force, broken = ds.top_force.values, ds.broken_fraction.values
     assert np.all(np.diff(broken) >= 0)  # bonds never heal
     assert broken[0] == 0 and broken[-1] > 0.1
     peak = int(np.argmax(force))
