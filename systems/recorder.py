@@ -45,9 +45,10 @@ class Recorder(System):
     Dims are (time, particle, xyz) and (time, bond, xyz); ``broken_time`` is
     (bond,) with its latest value. Variables take their column's name; wall
     columns (and a second column of a name already used) are named by entity
-    and column: "walls.force" is recorded as ``wall_force`` (time, wall, xyz). Variables carry CF ``units`` and
-    ``long_name`` from the schemas; attrs carry the run metadata (dt, the
-    pipeline plan, the package version, the seed). With ``path`` every sample
+    and column: "walls.force" is recorded as ``wall_force`` (time, wall, xyz).
+    Variables carry CF ``units`` and ``long_name`` from the schemas; attrs
+    carry the run metadata (dt, the pipeline plan, the package version, the
+    seed). With ``path`` every sample
     is appended to a NetCDF4 file and flushed, so an interrupted run keeps what
     it recorded. The samples of repeated ``Scene.run`` calls are concatenated.
 
