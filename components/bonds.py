@@ -46,10 +46,21 @@ class Bonds(Table):
         Column("tau_max", unit="Pa", default=np.inf, check="positive_or_inf",
                doc="shear strength"),
         Column("length_init", unit="m", doc="bond length at creation", check="positive"),
+        Column("distance_init", unit="m", doc="centre distance at creation", check="positive"),
+        Column("kelvin_young", unit="Pa", default=np.inf, check="positive_or_inf",
+               doc="Young modulus of the Kelvin arm (Burgers)"),
+        Column("kelvin_viscosity", unit="Pa s", default=np.inf, check="positive_or_inf",
+               doc="viscosity of the Kelvin arm (Burgers)"),
         Column("force_normal", unit="N", doc="normal force on particle i", **_VEC),
         Column("force_tangential", unit="N", doc="tangential force on particle i", **_VEC),
         Column("moment_normal", unit="N m", doc="torsional moment on particle i", **_VEC),
         Column("moment_tangential", unit="N m", doc="bending moment on particle i", **_VEC),
+        Column("spring_tangential", unit="N", doc="elastic part of the tangential force "
+               "(Kelvin-Voigt)", **_VEC),
+        Column("kelvin_normal", unit="m", doc="normal deformation of the Kelvin arm (Burgers)",
+               **_VEC),
+        Column("kelvin_tangential", unit="m",
+               doc="tangential deformation of the Kelvin arm (Burgers)", **_VEC),
         Column("intact", dtype=np.bool_, default=True, doc="bond transmits load"),
         Column("broken_time", unit="s", default=np.nan, doc="time the bond broke"),
         Column("normal", shape=(3,), check="finite",
@@ -94,8 +105,8 @@ class Bonds(Table):
         return self.add_pairs(particles, pairs, **options)
 
     def add_pairs(self, particles, pairs, *, young, poisson, radius=None, radius_ratio=None,
-                  viscosity=np.inf, sigma_max=np.inf, tau_max=np.inf,
-                  length="surface") -> range:
+                  viscosity=np.inf, sigma_max=np.inf, tau_max=np.inf, kelvin_young=np.inf,
+                  kelvin_viscosity=np.inf, length="surface") -> range:
         """Bond explicit pairs of particles; return the range of the new rows.
 
         Parameters
@@ -108,6 +119,8 @@ class Bonds(Table):
             R_b as a fraction of the smaller particle radius (give this or
             ``radius``).
         young, poisson, viscosity, sigma_max, tau_max : float or (n,) array
+        kelvin_young, kelvin_viscosity : float or (n,) array
+            The Kelvin arm of a Burgers bond (inf: no Kelvin arm).
         length : {"surface", "centre"}
             L_init as the distance between the points where the bond cylinder
             leaves the spheres (SPEC.md, the default) or, as MUSEN's elastic
@@ -165,7 +178,8 @@ class Bonds(Table):
                              f"bond of radius {rb[b]}; try length='centre')")
         return self.add(i=i, j=j, radius=rb, young=young, poisson=poisson,
                         viscosity=viscosity, sigma_max=sigma_max, tau_max=tau_max,
-                        length_init=length_init, normal=rc / d[:, None])
+                        kelvin_young=kelvin_young, kelvin_viscosity=kelvin_viscosity,
+                        length_init=length_init, distance_init=d, normal=rc / d[:, None])
 
 
 def bond_length(distance, r1, r2, rb):

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from engine.system import System
-from systems.kernels.bond_laws import apply_bond_loads, breakage
+from systems.kernels.bond_breakage import breakage
+from systems.kernels.bond_force import apply_bond_loads
 
 
 class BondBreakage(System):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from engine.system import System
-from systems.kernels.bond_laws import apply_bond_loads
+from systems.kernels.bond_force import apply_bond_loads
 
 _NONE = np.zeros(0, dtype=np.bool_)
 
@@ -34,9 +34,15 @@ class BondForce(System):
                                           "bonds.j", "bonds.intact")))
         self.writes = tuple(law.state)
 
+    def skip_reason(self, tables):
+        reason = super().skip_reason(tables)
+        if reason is None:
+            self.law.check(tables["bonds"])
+        return reason
+
     def run(self, view):
         p, b = view.particles, view.bonds
-        bad = self.law.update(b, view.last_dt)
+        bad = self.law.update(view)
         if bad >= 0:
             raise view.non_finite("bonds", bad, f"particles {b.i[bad]}-{b.j[bad]}, "
                                   f"{self.law!r}")

@@ -2,16 +2,11 @@
 
 from __future__ import annotations
 
-from systems.kernels.bond_laws import EXPLICIT, EXPONENTIAL, maxwell
-
-#: Bond columns every law of this family reads (besides its own material data).
-KINEMATICS = ("bonds.intact", "bonds.normal", "bonds.frame_rotation", "bonds.increment_normal",
-              "bonds.increment_tangential", "bonds.increment_twist", "bonds.increment_bend")
-STATE = ("bonds.force_normal", "bonds.force_tangential", "bonds.moment_normal",
-         "bonds.moment_tangential")
+from systems.bond_laws.base import KINEMATICS, MATERIAL, BondLaw, relaxation_mode
+from systems.kernels.bond_laws.maxwell import maxwell
 
 
-class Maxwell:
+class Maxwell(BondLaw):
     """The Maxwell solid bond: spring and dashpot in series, per SPEC.md.
 
     With A = pi R_b^2, I = pi R_b^4 / 4, J = 2 I, k_n = E,
@@ -40,28 +35,18 @@ class Maxwell:
     Maxwell(relaxation='explicit', relax_moments=False)
     """
 
-    reads = ("bonds.radius", "bonds.young", "bonds.poisson", "bonds.viscosity",
-             "bonds.length_init", *KINEMATICS)
-    state = STATE
-    _MODES = {"explicit": EXPLICIT, "exponential": EXPONENTIAL}
+    reads = (*MATERIAL, "bonds.viscosity", *KINEMATICS)
+    options = ("relaxation", "relax_moments")
 
     def __init__(self, relaxation: str = "explicit", relax_moments: bool = False):
-        if relaxation not in self._MODES:
-            raise ValueError(f"Maxwell.relaxation: expected 'explicit' or 'exponential', "
-                             f"got {relaxation!r}")
+        self._mode = relaxation_mode("Maxwell", relaxation)
         self.relaxation = relaxation
         self.relax_moments = bool(relax_moments)
 
-    def update(self, bonds, dt) -> int:
-        """Advance the state of every intact bond over ``dt``; return the first
-        bond that went non-finite, or -1."""
-        b = bonds
-        return maxwell(b.radius, b.young, b.poisson, b.viscosity, b.length_init,
-                       b.intact, b.normal, b.frame_rotation, b.increment_normal,
-                       b.increment_tangential, b.increment_twist, b.increment_bend,
-                       b.force_normal, b.force_tangential, b.moment_normal,
-                       b.moment_tangential, dt, self._MODES[self.relaxation],
+    def update(self, view) -> int:
+        b = view.bonds
+        return maxwell(b.radius, b.young, b.poisson, b.viscosity, b.length_init, b.intact,
+                       b.normal, b.frame_rotation, b.increment_normal, b.increment_tangential,
+                       b.increment_twist, b.increment_bend, b.force_normal, b.force_tangential,
+                       b.moment_normal, b.moment_tangential, view.last_dt, self._mode,
                        self.relax_moments)
-
-    def __repr__(self):
-        return f"Maxwell(relaxation={self.relaxation!r}, relax_moments={self.relax_moments})"

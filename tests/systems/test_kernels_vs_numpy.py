@@ -9,8 +9,9 @@ import reference as ref
 from components import Bonds, Particles
 from engine import default_pipeline
 from systems.kernels.bond_kinematics import bond_kinematics
-from systems.kernels.bond_laws import (EXPLICIT, EXPONENTIAL, apply_bond_loads, breakage,
-                                       maxwell)
+from systems.kernels.bond_breakage import breakage
+from systems.kernels.bond_force import apply_bond_loads
+from systems.kernels.bond_laws.maxwell import EXPLICIT, EXPONENTIAL, maxwell
 
 
 def random_bonded(seed, n=12):

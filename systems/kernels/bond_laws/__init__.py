@@ -1,0 +1,1 @@
+"""Kernels of systems/bond_laws/, one module per law."""
