@@ -95,7 +95,10 @@ class Scene:
             repeat steps times:
                 zero every accumulator column (force, torque, ...)
                 for system in plan.active:            # in list order
-                    if system.trigger(step, time, dt): system.run(view)
+                    if system.trigger(step, time, dt):
+                        system.run(view)
+                        if system.restructures and a table changed size:
+                            rebuild every view          # e.g. a new neighbour list
                     if system.advances_time:          # the integrator
                         step += 1; time = t0 + k dt  # later systems see the new state
                 if no system advances time: step += 1; time = t0 + k dt

@@ -69,7 +69,9 @@ class System:
 
     def skip_reason(self, tables) -> str | None:
         """Why the system has nothing to do in a scene with these tables
-        (None: it runs). The default checks ``requires``."""
+        (None: it runs). The default checks ``requires``. Systems whose
+        contract depends on which tables the scene has (walls or not) refine
+        ``reads``/``writes`` here; the check calls it before reading them."""
         for t in self.requires:
             if t not in tables:
                 return f"no {t} table"
