@@ -47,3 +47,20 @@ def test_help(args):
     out = subprocess.run([sys.executable, "-m", "engine.cli", *args], capture_output=True,
                          text=True, cwd=ROOT)
     assert out.returncode == 0 and "usage: viscobond" in out.stdout
+
+
+def test_readme_example_swaps_maxwell_for_burgers_with_one_argument(tmp_path, capsys,
+                                                                   monkeypatch):
+    script = readme_script()
+    swapped = script.replace('law=Maxwell(relaxation="exponential")',
+                             'law=Burgers(relaxation="exponential")')
+    assert swapped.count("Burgers(relaxation") == 2 and swapped != script  # code + comment
+    monkeypatch.chdir(tmp_path)
+    tips = {}
+    for name, text in (("maxwell", script), ("burgers", swapped)):
+        path = tmp_path / f"{name}.py"
+        path.write_text(text)
+        main(["run", str(path)])
+        tips[name] = float(capsys.readouterr().out.split()[-1])
+    # the Kelvin arm adds compliance: the Burgers chain deflects more
+    assert 0 < tips["maxwell"] < tips["burgers"]

@@ -1,0 +1,122 @@
+"""The Burgers solid bond: a Maxwell arm in series with a Kelvin-Voigt arm."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from systems.bond_laws.base import KINEMATICS, MATERIAL, STATE, BondLaw, relaxation_mode
+from systems.kernels.bond_laws.burgers import burgers
+
+
+class Burgers(BondLaw):
+    """The Burgers (four-parameter) solid bond: the Maxwell bond of
+    :class:`~systems.bond_laws.Maxwell` in series with a Kelvin-Voigt element.
+
+    Parameters (bond columns): the Maxwell arm's E, eta (``young``,
+    ``viscosity``), the Kelvin arm's E_K, eta_K (``kelvin_young``,
+    ``kelvin_viscosity``), one Poisson ratio nu for both. Per direction,
+    normal (moduli k = E, k_K = E_K) and tangential (k = G = E / (2 (1 + nu)),
+    k_K = G_K = E_K / (2 (1 + nu))), the bond's springs and dashpots are
+    (A, L_init of SPEC.md)::
+
+        K_M = k A / L_init,  K_K = k_K A / L_init,
+        C_M = eta A / L_init,  C_K = eta_K A / L_init
+
+    The same force F passes both arms and the deformation rate v = dd / dt
+    of the step (SPEC.md's increments) splits between them; the Kelvin arm's
+    deformation x_K (``kelvin_normal``, ``kelvin_tangential``, metres) is
+    state::
+
+        d x_K / dt = (F - K_K x_K) / C_K
+        d F / dt   = K_M (v - d x_K / dt) - (K_M / C_M) F
+
+    F and x_K are vectors (along n, or in the tangent plane), turned with the
+    bond frame T and re-projected before the update, like Maxwell's F. So
+    tau_n = eta / E, tau_t = eta / G as for Maxwell, and the Kelvin arm
+    retards with eta_K / E_K (normal) and eta_K / G_K (tangential).
+    The moments are Maxwell's default (elastic, incremental): relaxing them
+    would need Kelvin-arm rotation states, which the Bonds table lacks.
+
+    Closed forms (from rest, per direction; Findley, Lai and Onaran 1976,
+    ch. 5, with E1 = K_M, eta1 = C_M, E2 = K_K, eta2 = C_K)::
+
+        creep under F = P:  x(t) = P / K_M + P t / C_M
+                                   + P / K_K (1 - exp(-t K_K / C_K))
+        relaxation, x = x0 held:  F(t) = x0 [(q1 - q2 r1) e^{-r1 t}
+                                             - (q1 - q2 r2) e^{-r2 t}] / D
+        p1 = C_M / K_M + C_M / K_K + C_K / K_K,  p2 = C_M C_K / (K_M K_K),
+        q1 = C_M,  q2 = C_M C_K / K_K,  D = sqrt(p1^2 - 4 p2),
+        r1,2 = (p1 -+ D) / (2 p2)   (real: the two relaxation rates)
+
+    ``relaxation="explicit"`` (default): forward Euler of the ODE, first
+    order; with a rigid Kelvin arm it is Maxwell's explicit update. Stable
+    only while dt r2 < 2 (r2 the fast rate, larger than each of E / eta,
+    E_K / eta_K, E / eta_K), and tighter still with inertia.
+    ``"exponential"``: the exact solution for v constant over the step,
+    y <- e^{A dt} y + int_0^dt e^{As} ds b v with y = (F, x_K), stable for
+    any dt, from a 2 x 2 closed form (Newton divided-difference form;
+    divided differences of exp as in McCurdy, Ng and Parlett, Math. Comp. 43,
+    1984) accurate to round-off entry by entry, also for near-equal rates,
+    dt -> 0 and the limits below; the kernel's docstring has the formulas.
+
+    Limits. ``kelvin_young = inf`` or ``kelvin_viscosity = inf``: the Kelvin
+    arm is rigid (an infinitely stiff spring, or a spring locked by a rigid
+    dashpot), x_K is carried unchanged and F follows :class:`Maxwell` to the
+    bit in both modes (``relax_moments=False``). ``viscosity = inf``: the
+    standard linear solid (spring K_M in series with the Kelvin arm). All of
+    them inf: Maxwell's elastic limit. Nearly rigid Kelvin arms (E_K or
+    eta_K large but finite) approach Maxwell continuously through the
+    general formula (forward Euler needs dt E_K / eta_K < 2, though).
+
+    Source: the Burgers model (Burgers 1935; Findley, Lai and Onaran, Creep
+    and Relaxation of Nonlinear Viscoelastic Materials, 1976, ch. 5) on the
+    bond of SPEC.md (its kinematics, T, loads and conventions: F on
+    particle i, resisting the relative motion). No public DEM code has it
+    for bonds; this is the reference implementation.
+
+    >>> Burgers(relaxation="exponential")
+    Burgers(relaxation='exponential')
+    """
+
+    reads = (*MATERIAL, "bonds.viscosity", "bonds.kelvin_young", "bonds.kelvin_viscosity",
+             *KINEMATICS)
+    state = (*STATE, "bonds.kelvin_normal", "bonds.kelvin_tangential")
+    options = ("relaxation",)
+
+    def __init__(self, relaxation: str = "explicit"):
+        self._mode = relaxation_mode("Burgers", relaxation)
+        self.relaxation = relaxation
+
+    def update(self, view) -> int:
+        b = view.bonds
+        return burgers(b.radius, b.young, b.poisson, b.viscosity, b.kelvin_young,
+                       b.kelvin_viscosity, b.length_init, b.intact, b.normal, b.frame_rotation,
+                       b.increment_normal, b.increment_tangential, b.increment_twist,
+                       b.increment_bend, b.force_normal, b.force_tangential, b.moment_normal,
+                       b.moment_tangential, b.kelvin_normal, b.kelvin_tangential, view.last_dt,
+                       self._mode)
+
+    def check(self, bonds):
+        """A Kelvin arm with an infinitely stiff spring cannot be deformed
+        (its force would be infinite), and the Kelvin arm's rates
+        kelvin_young / kelvin_viscosity and young / kelvin_viscosity must be
+        finite numbers."""
+        rigid = np.isinf(bonds.kelvin_young)
+        for name in ("kelvin_normal", "kelvin_tangential"):
+            value = getattr(bonds, name)
+            bad = np.flatnonzero(rigid & np.any(value != 0, axis=1))
+            if bad.size:
+                raise ValueError(f"Burgers: bonds.{name} must be zero where bonds.kelvin_young "
+                                 f"is inf (a rigid Kelvin spring does not deform); bond "
+                                 f"{bad[0]} has {value[bad[0]].tolist()}")
+        eta = bonds.kelvin_viscosity
+        live = ~rigid & np.isfinite(eta)
+        for name in ("kelvin_young", "young"):
+            with np.errstate(over="ignore", invalid="ignore"):
+                rate = getattr(bonds, name) / eta
+            bad = np.flatnonzero(live & ~np.isfinite(rate))
+            if bad.size:
+                b = bad[0]
+                raise ValueError(f"Burgers: bonds.kelvin_viscosity = {eta[b]} on bond {b} makes "
+                                 f"the rate {name} / kelvin_viscosity overflow "
+                                 f"({getattr(bonds, name)[b]} / {eta[b]})")
