@@ -45,7 +45,9 @@ class WallContacts(Table):
 
 class Walls(Table):
     """Infinite planes through ``point`` with unit ``normal`` pointing to the
-    side where the particles are; they move with ``velocity`` (see
+    side where the particles are; each wall is the solid half-space behind
+    its plane (a sphere that got behind it is pushed back out). They move
+    with ``velocity`` (see
     :class:`systems.WallMotion`). ``force`` is the reaction: the total force
     the particles exert on the wall in the step.
 

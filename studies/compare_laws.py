@@ -6,7 +6,7 @@ The scene
 Two equal spheres (radius r, centres 2 r apart along x), one bond, sphere 0
 clamped. Every law reads the same material columns: the spring E
 (``young``), the dashpot eta (``viscosity``) and, for Burgers, a Kelvin arm
-(``kelvin_young`` = E, ``kelvin_viscosity`` = eta / 2). Per unit
+(``kelvin_young`` = E, ``kelvin_viscosity`` = 2 eta). Per unit
 elongation along the bond, with A = pi R_b^2::
 
     k = E A / L_init,  c = eta A / L_init,  k_K = E_K A / L_init,  c_K = eta_K A / L_init
@@ -55,8 +55,9 @@ Kelvin-Voigt (1 - e^{-t k / c}) / k, Maxwell 1 / k + t / c, Burgers
 laws' explicit updates and Kelvin-Voigt's dashpot (which acts on the
 half-step velocity) add first-order terms.
 
-The time step resolves every time scale: dt = tau / 1000 (smoke) or
-tau / 4000, w0 dt = 0.01 or 0.0025. Errors are the largest deviation over
+The time step resolves every time scale: dt = tau / 2000 (smoke) or
+tau / 8000, w0 dt = 0.005 or 0.00125 (Burgers' fast relaxation rate is
+about 4.6 / tau). Errors are the largest deviation over
 the run relative to the largest value of the closed form.
 """
 
