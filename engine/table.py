@@ -148,9 +148,6 @@ class Table:
                 f"{', '.join(self._columns)}"
             ) from None
 
-    def columns(self) -> tuple[Column, ...]:
-        return self.schema
-
     def set(self, name: str, values) -> None:
         """Overwrite a whole column (validated like :meth:`add`)."""
         self._data[name][...] = self._validated(name, values, len(self))
