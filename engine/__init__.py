@@ -4,11 +4,12 @@ from engine.defaults import default_pipeline
 from engine.pipeline import Plan, PipelineError, check
 from engine.scene import Scene
 from engine.system import NonFiniteError, System
+from engine.timestep import CriticalStep, critical_timestep
 from engine.table import Column, Table, TableError
 from engine.triggers import Trigger, always, at_steps, every, every_time
 
 __all__ = [
-    "Column", "NonFiniteError", "PipelineError", "Plan", "Scene", "System", "Table",
-    "TableError", "Trigger", "always", "at_steps", "check", "default_pipeline", "every",
-    "every_time",
+    "Column", "CriticalStep", "NonFiniteError", "PipelineError", "Plan", "Scene", "System",
+    "Table", "TableError", "Trigger", "always", "at_steps", "check", "critical_timestep",
+    "default_pipeline", "every", "every_time",
 ]

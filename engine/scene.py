@@ -82,8 +82,9 @@ class Scene:
             print(plan)
         return plan
 
-    def run(self, steps: int | None = None, until: float | None = None, dt: float | None = None,
-            progress: bool | None = None):
+    def run(self, steps: int | None = None, until: float | None = None,
+            dt: float | str | None = None, progress: bool | None = None, *,
+            safety: float = 0.5, insist: bool = False):
         """Advance the scene by ``steps`` steps, or until its time reaches
         ``until``, with time step ``dt``.
 
@@ -110,10 +111,34 @@ class Scene:
 
         A progress bar shows on long runs when stderr is a terminal
         (``progress=False`` hides it, True forces it).
+
+        ``dt="auto"`` takes ``safety`` (0 < safety <= 1, default 0.5) times
+        :func:`engine.timestep.critical_timestep` of the scene, an estimate
+        from the intact bonds that is never above the stability limit of
+        the linearised scene (contacts are not estimated; a scene without
+        intact bonds acting through a BondForce raises ValueError: give dt).
+        0.5 leaves room for what the estimate leaves out (contacts, bonds
+        stiffening under large rotations, the lag of explicit damping).
+        A number ``dt`` that the bonds make certainly unstable (above
+        ``critical_timestep(scene).unstable_above``: a single bond's own
+        modes, or explicit relaxation's (dt w0)^2 + 2 dt / tau < 4 for it)
+        raises ValueError naming the bond, the branch and the bound, before
+        any step, unless ``insist=True``.
         """
+        if isinstance(dt, str):
+            if dt != "auto":
+                raise ValueError(f"Scene.run: dt must be a number > 0 or 'auto', got {dt!r}")
+            if not (isinstance(safety, (int, float)) and 0 < safety <= 1):
+                raise ValueError(f"Scene.run: safety must be in (0, 1], got {safety!r}")
+            from engine.timestep import critical_timestep
+
+            dt = safety * float(critical_timestep(self))
+            insist = True  # below the estimate, which is below the known-unstable bound
         if dt is None or not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"Scene.run: dt must be a finite number > 0, got {dt!r}")
         dt = float(dt)
+        if not insist:
+            self._refuse_unstable(dt)
         if (steps is None) == (until is None):
             raise ValueError("Scene.run: give exactly one of steps and until")
         if steps is None:
@@ -179,6 +204,24 @@ class Scene:
                 s.stop(self)
             bar.close()
         return self._results(active)
+
+    def _refuse_unstable(self, dt):
+        """Raise ValueError if the bonds make ``dt`` certainly unstable."""
+        from engine.timestep import critical_timestep, unstable_step
+
+        try:
+            bound, b, branch = unstable_step(self)
+        except ValueError:
+            return  # nothing the estimate knows about (no bonds, an unknown law)
+        if dt > bound:
+            bonds = self.tables["bonds"]
+            estimate = critical_timestep(self)
+            raise ValueError(
+                f"Scene.run: dt = {dt!r} s is unstable: bond {b} (particles {bonds.i[b]}-"
+                f"{bonds.j[b]}) limits the step to {bound:.6g} s ({branch} branch), and the "
+                f"scene's estimated critical step is {float(estimate):.6g} s ({estimate.branch} "
+                f"branch, bond {estimate.bond}); use a smaller dt or dt='auto', or pass "
+                f"insist=True to run anyway")
 
     @staticmethod
     def _results(active):

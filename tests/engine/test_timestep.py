@@ -1,0 +1,322 @@
+"""critical_timestep and Scene.run's dt="auto" / refusal (SPEC.md "Time step").
+
+The reference ("observed") critical step of each elastic case is 2 / w_max of
+the scene linearised about its initial state, from the exact eigenvalues of
+M^-1/2 K M^-1/2 assembled here from SPEC.md (fixed degrees of freedom
+removed), and confirmed by runs just below (stable) and just above (blown
+up). The explicit-relaxation boundary is observed by bisection on dt over
+short runs.
+"""
+
+import numpy as np
+import pytest
+
+from components import Bonds, Particles
+from engine import NonFiniteError, Scene, critical_timestep, default_pipeline
+from studies.analysis import bond_stiffness
+from systems.bond_laws import Maxwell
+
+
+# -- the exact linearised reference -------------------------------------------------
+def _skew(v):
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+def linearised(p, b):
+    """(w^2 ascending, eigenvectors) of M^-1/2 K M^-1/2 over the free dofs
+    (x_i, theta_i per particle): per bond u = x_j - x_i + [r_c]x (theta_i +
+    theta_j) / 2, phi = theta_i - theta_j, energy (k_a |u_n|^2 + k_s |u_t|^2
+    + k_tor |phi_n|^2 + k_b |phi_t|^2) / 2."""
+    k = bond_stiffness(b)
+    n = len(p)
+    K = np.zeros((6 * n, 6 * n))
+    for e, (i, j) in enumerate(zip(b.i, b.j)):
+        rc = p.position[j] - p.position[i]
+        along = np.outer(rc, rc) / (rc @ rc)
+        Bu, Bphi = np.zeros((3, 6 * n)), np.zeros((3, 6 * n))
+        Bu[:, 6 * j:6 * j + 3] += np.eye(3)
+        Bu[:, 6 * i:6 * i + 3] -= np.eye(3)
+        Bu[:, 6 * i + 3:6 * i + 6] += _skew(rc) / 2
+        Bu[:, 6 * j + 3:6 * j + 6] += _skew(rc) / 2
+        Bphi[:, 6 * i + 3:6 * i + 6] += np.eye(3)
+        Bphi[:, 6 * j + 3:6 * j + 6] -= np.eye(3)
+        Cu = k["k_a"][e] * along + k["k_s"][e] * (np.eye(3) - along)
+        Cphi = k["k_tor"][e] * along + k["k_b"][e] * (np.eye(3) - along)
+        K += Bu.T @ Cu @ Bu + Bphi.T @ Cphi @ Bphi
+    mass = np.repeat(np.stack([p.mass, p.inertia], 1), 3, axis=1).ravel()
+    free = ~np.repeat(np.stack([p.fixed_translation, p.fixed_rotation], 1), 3, axis=1).ravel()
+    s = 1 / np.sqrt(mass[free])
+    w2, vec = np.linalg.eigh(s[:, None] * K[np.ix_(free, free)] * s[None, :])
+    rotational = np.tile([False] * 3 + [True] * 3, n)[free]
+    return w2, vec, rotational
+
+
+def exact_step(p, b):
+    return 2.0 / np.sqrt(linearised(p, b)[0][-1])
+
+
+def scene_of(p, b, law=None):
+    scene = Scene(p, b)
+    scene.pipeline = default_pipeline(scene, law=law, breakage=False)
+    return scene
+
+
+def blows_up(make, dt, steps, law=None, seed=0):
+    """Run a fresh copy excited with small random velocities and spins; True
+    when the velocities grew 100-fold or went non-finite."""
+    p, b = make()
+    rng = np.random.default_rng(seed)
+    scale = 1e-3 * np.sqrt(bond_stiffness(b)["k_a"].max() / p.mass.min()) * b.length_init.min()
+    p.velocity = np.where(p.fixed_translation[:, None], 0, rng.normal(0, scale, (len(p), 3)))
+    p.angular_velocity = np.where(p.fixed_rotation[:, None], 0,
+                                  rng.normal(0, scale / p.radius.min(), (len(p), 3)))
+    v0 = np.abs(p.velocity).max() + np.abs(p.angular_velocity * p.radius[:, None]).max()
+    scene = scene_of(p, b, law)
+    try:
+        scene.run(steps=steps, dt=dt, insist=True, progress=False)
+    except NonFiniteError:
+        return True
+    v = np.abs(p.velocity).max() + np.abs(p.angular_velocity * p.radius[:, None]).max()
+    return not v < 100 * v0
+
+
+# -- cases -------------------------------------------------------------------------
+def chain(n=12, axis=(1.0, -0.4, 0.3)):
+    """A clamped chain of touching spheres (radius 1 mm) along an oblique
+    axis, bonds of radius ratio 0.6."""
+    a = np.asarray(axis) / np.linalg.norm(axis)
+    p = Particles()
+    p.add(position=2e-3 * np.arange(n)[:, None] * a + [1e-3, 2e-3, -1e-3], radius=1e-3,
+          density=2500.0)
+    p.fixed_translation[0] = p.fixed_rotation[0] = True
+    b = Bonds.from_pairs(p, [(k, k + 1) for k in range(n - 1)], radius_ratio=0.6, young=1e8,
+                         poisson=0.3)
+    return p, b
+
+
+def lattice(n=3):
+    """A free simple-cubic block of n^3 touching spheres, nearest neighbours
+    bonded (radius ratio 0.5)."""
+    g = np.array([(x, y, z) for x in range(n) for y in range(n) for z in range(n)], float)
+    p = Particles()
+    p.add(position=2e-3 * g, radius=1e-3, density=2500.0)
+    b = Bonds.from_gap(p, 1e-7, radius_ratio=0.5, young=1e8, poisson=0.25)
+    return p, b
+
+
+def light_spheres():
+    """Rotation-dominated: a free chain of 4 spheres of unequal radii whose
+    inertia is a tenth of the solid sphere's (hollow-ish shells), fat bonds
+    (ratio 0.9): the highest mode is rotational (lever + bending)."""
+    r = np.array([1e-3, 1.2e-3, 0.9e-3, 1.1e-3])
+    x = np.concatenate([[0], np.cumsum(r[:-1] + r[1:])])
+    p = Particles()
+    mass = 2500.0 * 4 / 3 * np.pi * r**3
+    p.add(position=np.stack([x, 0.2 * x, 0 * x], 1), radius=r, mass=mass,
+          inertia=0.04 * mass * r**2)
+    b = Bonds.from_pairs(p, [(0, 1), (1, 2), (2, 3)], radius_ratio=0.9, young=1e8, poisson=0.3)
+    return p, b
+
+
+CASES = {"chain": chain, "lattice": lattice, "rotation": light_spheres}
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_estimate_is_within_ten_percent_below_the_blow_up_step(case):
+    make = CASES[case]
+    p, b = make()
+    observed = exact_step(p, b)
+    estimate = critical_timestep(scene_of(p, b))
+    # the reference is the blow-up step: stable just below, blown up just above
+    steps = 1500
+    assert not blows_up(make, 0.98 * observed, steps)
+    assert blows_up(make, 1.02 * observed, steps)
+    ratio = float(estimate) / observed
+    assert 0.9 <= ratio <= 1.0, (case, ratio)
+    # the certainly-unstable bound is above the true limit, and it is unstable there
+    assert estimate.unstable_above >= observed * (1 - 1e-12)
+    assert blows_up(make, 1.02 * estimate.unstable_above, steps)
+    print(f"{case}: estimate / observed = {ratio:.4f} ({estimate.branch}), "
+          f"unstable_above / observed = {estimate.unstable_above / observed:.4f}")
+
+
+def test_rotation_case_is_rotation_dominated_and_needs_the_rotational_part():
+    """The top mode of light_spheres lives in the rotations, and an estimate
+    from the translational stiffness alone (the per-particle summed
+    |entries| of the translational rows, with the rotations clamped) is above
+    the observed step: the rotational part is needed."""
+    p, b = light_spheres()
+    w2, vec, rotational = linearised(p, b)
+    assert np.sum(vec[rotational, -1] ** 2) > 0.5
+    assert critical_timestep(scene_of(p, b)).branch == "rotational"
+    p.fixed_rotation[:] = True
+    translational_only = exact_step(p, b)  # even its exact value is too large
+    p.fixed_rotation[:] = False
+    assert translational_only > 1.2 * exact_step(p, b)
+    assert blows_up(light_spheres, 0.9 * translational_only, 1500)
+
+
+# -- explicit relaxation ---------------------------------------------------------------
+def anchored(tau_w0):
+    """A particle on an axial bond to a clamped one, its rotation held, with
+    tau_n = tau_w0 / w0 (w0 = sqrt(k_a / m))."""
+    def make():
+        p = Particles()
+        n = np.array([0.6, 0.0, 0.8])
+        p.add(position=[[0, 0, 0], 2.1e-3 * n], radius=[1e-3, 1.1e-3], density=2500.0)
+        p.fixed_translation[0] = p.fixed_rotation[0] = p.fixed_rotation[1] = True
+        b = Bonds.from_pairs(p, [(0, 1)], radius_ratio=0.6, young=1e8, poisson=0.3)
+        w0 = np.sqrt(bond_stiffness(b)["k_a"][0] / p.mass[1])
+        b.viscosity = b.young * tau_w0 / w0
+        return p, b
+    return make
+
+
+def formula_step(w0, tau):
+    """The dt solving (dt w0)^2 + 2 dt / tau = 4."""
+    return (-1 / tau + np.sqrt(1 / tau**2 + 4 * w0**2)) / w0**2
+
+
+def observed_blow_up(make, law, low, high, steps=3000, iterations=12):
+    assert not blows_up(make, low, steps, law) and blows_up(make, high, steps, law)
+    for _ in range(iterations):
+        mid = 0.5 * (low + high)
+        if blows_up(make, mid, steps, law):
+            high = mid
+        else:
+            low = mid
+    return 0.5 * (low + high)
+
+
+@pytest.mark.parametrize("tau_w0", [0.3, 1.0, 4.0])
+def test_explicit_relaxation_boundary(tau_w0):
+    """The observed blow-up step of the explicit update follows
+    (dt w0)^2 + 2 dt / tau = 4 within 5 % (dt / tau from 1.6 to 0.3 here),
+    the estimate is that boundary and not above what is observed, and the
+    exponential update is stable there (and 10 % beyond)."""
+    make = anchored(tau_w0)
+    p, b = make()
+    w0 = np.sqrt(bond_stiffness(b)["k_a"][0] / p.mass[1])
+    tau = tau_w0 / w0
+    formula = formula_step(w0, tau)
+    observed = observed_blow_up(make, Maxwell("explicit"), 0.8 * formula, 1.25 * formula)
+    assert abs(observed / formula - 1) <= 0.05, (observed, formula)
+    estimate = critical_timestep(scene_of(p, b, Maxwell("explicit")))
+    assert estimate.branch == "viscous" and estimate.bond == 0
+    assert 0.9 * observed <= estimate <= observed, (float(estimate), observed)
+    assert estimate.unstable_above == pytest.approx(formula, rel=1e-9)
+    for dt in (observed, 1.1 * observed):
+        assert dt < 2 / w0
+        assert not blows_up(make, dt, 3000, Maxwell("exponential"))
+    exponential = critical_timestep(scene_of(p, b, Maxwell("exponential")))
+    assert exponential.branch != "viscous"
+    assert float(exponential) == pytest.approx(2 / w0, rel=1e-9)
+    print(f"tau w0 = {tau_w0}: dt/tau = {formula / tau:.3f}, observed / formula = "
+          f"{observed / formula:.4f}, estimate / observed = {estimate / observed:.4f}")
+
+
+# -- Scene.run --------------------------------------------------------------------------
+def test_auto_runs_at_safety_times_the_estimate():
+    p, b = lattice()
+    rng = np.random.default_rng(1)
+    p.velocity = rng.normal(0, 1e-3, (len(p), 3))
+    scene = scene_of(p, b)
+    estimate = critical_timestep(scene)
+    scene.run(steps=500, dt="auto", safety=0.8, progress=False)
+    assert scene.clock.dt == pytest.approx(0.8 * float(estimate), rel=1e-12)
+    assert scene.time == pytest.approx(500 * 0.8 * float(estimate), rel=1e-12)
+    assert np.abs(p.velocity).max() < 0.1
+    scene.run(steps=10, dt="auto", progress=False)  # default safety 0.5
+    assert scene.clock.dt == pytest.approx(0.5 * float(estimate), rel=1e-3)
+    with pytest.raises(ValueError, match="safety"):
+        scene.run(steps=1, dt="auto", safety=1.5)
+    with pytest.raises(ValueError, match="'auto'"):
+        scene.run(steps=1, dt="fast")
+
+
+def test_unstable_dt_is_refused_naming_bond_and_bound_unless_insisted():
+    p, b = chain()
+    scene = scene_of(p, b)
+    estimate = critical_timestep(scene)
+    bound = estimate.unstable_above
+    k = estimate.unstable_bond
+    with pytest.raises(ValueError, match=rf"bond {k} \(particles {b.i[k]}-{b.j[k]}\) limits "
+                                         rf"the step to {bound:.6g} s \((translational|"
+                                         rf"rotational) branch\).*insist=True"):
+        scene.run(steps=10, dt=1.05 * bound)
+    assert scene.step == 0
+    # a dt between the estimate and the known-unstable bound is the user's call
+    scene.run(steps=2, dt=0.5 * (float(estimate) + bound), progress=False)
+    assert scene.step == 2
+    scene.run(steps=3, dt=1.05 * bound, insist=True, progress=False)
+    assert scene.step == 5
+
+
+def test_explicit_relaxation_refusal_names_the_viscous_branch():
+    make = anchored(0.3)
+    p, b = make()
+    scene = scene_of(p, b, Maxwell("explicit"))
+    bound = critical_timestep(scene).unstable_above
+    with pytest.raises(ValueError, match=r"bond 0 \(particles 0-1\).*viscous branch"):
+        scene.run(steps=1, dt=1.01 * bound)
+    scene = scene_of(*make(), Maxwell("exponential"))
+    scene.run(steps=1, dt=1.01 * bound, progress=False)  # no viscous limit there
+
+
+def test_nothing_to_estimate_from():
+    p = Particles()
+    p.add(position=[[0, 0, 0], [3e-3, 0, 0]], radius=1e-3, density=2500.0)
+    scene = Scene(p)
+    scene.pipeline = default_pipeline(scene)
+    with pytest.raises(ValueError, match="nothing to estimate from"):
+        critical_timestep(scene)
+    with pytest.raises(ValueError, match="nothing to estimate from"):
+        scene.run(steps=1, dt="auto")
+    scene.run(steps=1, dt=1e-3, progress=False)  # a number is not checked
+
+
+# -- other laws ---------------------------------------------------------------------------
+@pytest.mark.parametrize("gamma_w0", [0.3, 3.0])
+def test_kelvin_voigt_dashpot_boundary(gamma_w0):
+    """Leapfrog with the dashpot on the half-step velocity: a mass on a spring
+    and dashpot is stable while (dt w0)^2 + 2 dt gamma < 4, gamma = c / m,
+    c = eta A / L_init; observed within 5 %, the estimate not above it."""
+    from systems.bond_laws import KelvinVoigt
+
+    def make():
+        p, b = anchored(1.0)()
+        w0 = np.sqrt(bond_stiffness(b)["k_a"][0] / p.mass[1])
+        b.viscosity = gamma_w0 * w0 * p.mass[1] * b.length_init[0] / (np.pi * b.radius[0] ** 2)
+        return p, b
+
+    p, b = make()
+    w0 = np.sqrt(bond_stiffness(b)["k_a"][0] / p.mass[1])
+    g = gamma_w0 * w0
+    formula = 4 / (g + np.sqrt(g**2 + 4 * w0**2))
+    observed = observed_blow_up(make, KelvinVoigt(), 0.8 * formula, 1.25 * formula)
+    assert abs(observed / formula - 1) <= 0.05, (observed, formula)
+    estimate = critical_timestep(scene_of(p, b, KelvinVoigt()))
+    assert estimate.branch == "viscous"
+    assert 0.9 * observed <= estimate <= observed, (float(estimate), observed)
+
+
+@pytest.mark.parametrize("tau_w0, kelvin, tau_k_w0", [(1.0, 1.0, 1.0), (0.5, 2.0, 3.0)])
+def test_burgers_explicit_estimate_is_below_the_blow_up_step(tau_w0, kelvin, tau_k_w0):
+    """Burgers, explicit: the estimate (Maxwell's boundary with the fast rate
+    r2 for 1 / tau) is within 10 % below the observed blow-up step, and a dt
+    between the two is not refused."""
+    from systems.bond_laws import Burgers
+
+    def make():
+        p, b = anchored(tau_w0)()
+        w0 = np.sqrt(bond_stiffness(b)["k_a"][0] / p.mass[1])
+        b.kelvin_young = kelvin * b.young
+        b.kelvin_viscosity = b.kelvin_young * tau_k_w0 / w0
+        return p, b
+
+    p, b = make()
+    estimate = critical_timestep(scene_of(p, b, Burgers("explicit")))
+    observed = observed_blow_up(make, Burgers("explicit"), 0.5 * estimate, 2 * estimate,
+                                iterations=10)
+    assert 0.9 * observed <= estimate <= observed, (float(estimate), observed)
+    assert estimate.unstable_above >= observed
