@@ -9,6 +9,8 @@ short runs.
 """
 
 import numpy as np
+
+import linearised as exact
 import pytest
 
 from components import Bonds, Particles
@@ -18,37 +20,9 @@ from systems.bond_laws import Maxwell
 
 
 # -- the exact linearised reference -------------------------------------------------
-def _skew(v):
-    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-
-
 def linearised(p, b):
-    """(w^2 ascending, eigenvectors) of M^-1/2 K M^-1/2 over the free dofs
-    (x_i, theta_i per particle): per bond u = x_j - x_i + [r_c]x (theta_i +
-    theta_j) / 2, phi = theta_i - theta_j, energy (k_a |u_n|^2 + k_s |u_t|^2
-    + k_tor |phi_n|^2 + k_b |phi_t|^2) / 2."""
-    k = bond_stiffness(b)
-    n = len(p)
-    K = np.zeros((6 * n, 6 * n))
-    for e, (i, j) in enumerate(zip(b.i, b.j)):
-        rc = p.position[j] - p.position[i]
-        along = np.outer(rc, rc) / (rc @ rc)
-        Bu, Bphi = np.zeros((3, 6 * n)), np.zeros((3, 6 * n))
-        Bu[:, 6 * j:6 * j + 3] += np.eye(3)
-        Bu[:, 6 * i:6 * i + 3] -= np.eye(3)
-        Bu[:, 6 * i + 3:6 * i + 6] += _skew(rc) / 2
-        Bu[:, 6 * j + 3:6 * j + 6] += _skew(rc) / 2
-        Bphi[:, 6 * i + 3:6 * i + 6] += np.eye(3)
-        Bphi[:, 6 * j + 3:6 * j + 6] -= np.eye(3)
-        Cu = k["k_a"][e] * along + k["k_s"][e] * (np.eye(3) - along)
-        Cphi = k["k_tor"][e] * along + k["k_b"][e] * (np.eye(3) - along)
-        K += Bu.T @ Cu @ Bu + Bphi.T @ Cphi @ Bphi
-    mass = np.repeat(np.stack([p.mass, p.inertia], 1), 3, axis=1).ravel()
-    free = ~np.repeat(np.stack([p.fixed_translation, p.fixed_rotation], 1), 3, axis=1).ravel()
-    s = 1 / np.sqrt(mass[free])
-    w2, vec = np.linalg.eigh(s[:, None] * K[np.ix_(free, free)] * s[None, :])
-    rotational = np.tile([False] * 3 + [True] * 3, n)[free]
-    return w2, vec, rotational
+    """(w^2 ascending, eigenvectors, rotational mask) over the free dofs."""
+    return exact.modes(p, b)
 
 
 def exact_step(p, b):

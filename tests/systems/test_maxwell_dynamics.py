@@ -8,6 +8,8 @@ Energies and momenta come from studies.analysis, shared with the studies.
 """
 
 import numpy as np
+
+import linearised
 import pytest
 from scipy.linalg import expm
 
@@ -75,42 +77,11 @@ def run(p, b, law, dt, steps, loads=(), trigger=None, columns=STATE):
     return scene.run(steps=steps, dt=dt, progress=False)
 
 
-def _skew(v):
-    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-
-
 def frequencies(p, b):
     """Angular frequencies [rad/s] of the scene linearised about its unloaded
-    initial state, ascending (6 rigid-body zeros first for a free cluster).
-
-    Built from SPEC.md independently of the kernels: with the generalised
-    coordinates q = (x_i, theta_i) per particle, a bond sees the relative
-    displacement of its midpoint u = x_j - x_i + [r_c]x (theta_i + theta_j) / 2
-    and the relative rotation phi = theta_i - theta_j; its energy
-    (k_a |u_n|^2 + k_s |u_t|^2 + k_tor |phi_n|^2 + k_b |phi_t|^2) / 2 gives
-    K = B^T C B, whose gradient is exactly the SPEC's loads (shear lever
-    (r_c / 2) x F_t on both particles, restoring moments). Then w^2 are the
-    eigenvalues of M^-1/2 K M^-1/2, M = diag(m, m, m, I_p, I_p, I_p, ...).
-    """
-    k = bond_stiffness(b)
-    n = len(p)
-    K = np.zeros((6 * n, 6 * n))
-    for e, (i, j) in enumerate(zip(b.i, b.j)):
-        rc = p.position[j] - p.position[i]
-        along = np.outer(rc, rc) / (rc @ rc)
-        B_u, B_phi = np.zeros((3, 6 * n)), np.zeros((3, 6 * n))
-        B_u[:, 6 * j:6 * j + 3] += np.eye(3)
-        B_u[:, 6 * i:6 * i + 3] -= np.eye(3)
-        B_u[:, 6 * i + 3:6 * i + 6] += _skew(rc) / 2
-        B_u[:, 6 * j + 3:6 * j + 6] += _skew(rc) / 2
-        B_phi[:, 6 * i + 3:6 * i + 6] += np.eye(3)
-        B_phi[:, 6 * j + 3:6 * j + 6] -= np.eye(3)
-        C_u = k["k_a"][e] * along + k["k_s"][e] * (np.eye(3) - along)
-        C_phi = k["k_tor"][e] * along + k["k_b"][e] * (np.eye(3) - along)
-        K += B_u.T @ C_u @ B_u + B_phi.T @ C_phi @ B_phi
-    scale = 1 / np.sqrt(np.repeat(np.stack([p.mass, p.inertia], 1), 3, axis=1).ravel())
-    w2 = np.linalg.eigvalsh(scale[:, None] * K * scale[None, :])
-    return np.sqrt(np.clip(w2, 0, None))
+    initial state (tests/linearised.py), ascending (6 rigid-body zeros first
+    for a free cluster)."""
+    return np.sqrt(np.clip(linearised.modes(p, b, keep_fixed=True)[0], 0, None))
 
 
 def critical_step(p, b):
