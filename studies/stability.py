@@ -116,9 +116,9 @@ def axial():
 
 
 def light_spheres():
-    """Rotation-dominated (as tests/engine/test_timestep.py): a free chain of
-    4 spheres of unequal radii, inertia 0.04 m r^2 (a tenth of the solid
-    sphere's), bonds of radius ratio 0.9."""
+    """Rotation-dominated: a free chain of 4 spheres of unequal radii whose
+    inertia is 0.04 m r^2 (a tenth of the solid sphere's), fat bonds (radius
+    ratio 0.9): the highest mode is rotational (lever + bending)."""
     r = np.array([1e-3, 1.2e-3, 0.9e-3, 1.1e-3])
     x = np.concatenate([[0], np.cumsum(r[:-1] + r[1:])])
     p = Particles()

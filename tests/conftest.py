@@ -1,5 +1,8 @@
 """Factory fixtures shared by the tests."""
 
+import contextlib
+import io
+
 import numpy as np
 import pytest
 
@@ -20,3 +23,23 @@ def free_particles():
         return Scene(p, seed=seed)
 
     return make
+
+
+def run_study_cli(name, out):
+    """Run ``viscobond study NAME --smoke --out OUT`` through the CLI; return
+    (the Dataset the study returned, what it printed)."""
+    import studies
+    from engine.cli import main
+
+    returned = {}
+    real = studies.STUDIES[name]
+
+    def keep(**options):
+        returned["ds"] = real(**options)
+        return returned["ds"]
+
+    printed = io.StringIO()
+    with pytest.MonkeyPatch.context() as patch, contextlib.redirect_stdout(printed):
+        patch.setitem(studies.STUDIES, name, keep)
+        assert main(["study", name, "--smoke", "--out", str(out)]) == 0
+    return returned["ds"], printed.getvalue()

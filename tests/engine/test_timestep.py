@@ -16,6 +16,7 @@ import pytest
 from components import Bonds, Particles
 from engine import NonFiniteError, Scene, critical_timestep, default_pipeline
 from studies.analysis import bond_stiffness
+from studies.stability import light_spheres
 from systems.bond_laws import Maxwell
 
 
@@ -75,20 +76,6 @@ def lattice(n=3):
     p = Particles()
     p.add(position=2e-3 * g, radius=1e-3, density=2500.0)
     b = Bonds.from_gap(p, 1e-7, radius_ratio=0.5, young=1e8, poisson=0.25)
-    return p, b
-
-
-def light_spheres():
-    """Rotation-dominated: a free chain of 4 spheres of unequal radii whose
-    inertia is a tenth of the solid sphere's (hollow-ish shells), fat bonds
-    (ratio 0.9): the highest mode is rotational (lever + bending)."""
-    r = np.array([1e-3, 1.2e-3, 0.9e-3, 1.1e-3])
-    x = np.concatenate([[0], np.cumsum(r[:-1] + r[1:])])
-    p = Particles()
-    mass = 2500.0 * 4 / 3 * np.pi * r**3
-    p.add(position=np.stack([x, 0.2 * x, 0 * x], 1), radius=r, mass=mass,
-          inertia=0.04 * mass * r**2)
-    b = Bonds.from_pairs(p, [(0, 1), (1, 2), (2, 3)], radius_ratio=0.9, young=1e8, poisson=0.3)
     return p, b
 
 

@@ -5,8 +5,6 @@ exported law (and relaxation update) along ``law``, every creep and
 relaxation error within 1e-3, and round-off where the update is exact.
 """
 
-import contextlib
-import io
 import math
 
 import numpy as np
@@ -17,7 +15,7 @@ from scipy.linalg import expm as scipy_expm
 
 import studies
 import systems.bond_laws as bond_laws
-from engine.cli import main
+from conftest import run_study_cli
 from studies import compare_laws as cl
 from systems.bond_laws.base import RELAXATION, BondLaw
 
@@ -165,18 +163,8 @@ def test_quasi_static_creep_is_the_textbook_one():
 def smoke(tmp_path_factory):
     """One smoke run through the command line; (folder, returned Dataset, stdout)."""
     out = tmp_path_factory.mktemp("compare_laws")
-    returned = {}
-    real = studies.STUDIES["compare-laws"]
-
-    def keep(**options):
-        returned["ds"] = real(**options)
-        return returned["ds"]
-
-    printed = io.StringIO()
-    with pytest.MonkeyPatch.context() as patch, contextlib.redirect_stdout(printed):
-        patch.setitem(studies.STUDIES, "compare-laws", keep)
-        assert main(["study", "compare-laws", "--smoke", "--out", str(out)]) == 0
-    return out, returned["ds"], printed.getvalue()
+    ds, printed = run_study_cli("compare-laws", out)
+    return out, ds, printed
 
 
 def test_registered():

@@ -11,8 +11,6 @@ with dt / dt_crit = dt w0 / 2 (one sphere on a bond to a clamp). Points
 within MARGIN of a boundary are not judged.
 """
 
-import contextlib
-import io
 import math
 
 import numpy as np
@@ -20,7 +18,7 @@ import pytest
 import xarray as xr
 
 import studies
-from engine.cli import main
+from conftest import run_study_cli
 from studies import stability
 
 MARGIN = 0.05
@@ -43,18 +41,8 @@ def reference_boundary(relaxation, tau_ratio):
 def smoke(tmp_path_factory):
     """One smoke run through the command line; (folder, returned Dataset, stdout)."""
     out = tmp_path_factory.mktemp("stability")
-    returned = {}
-    real = studies.STUDIES["stability"]
-
-    def keep(**options):
-        returned["ds"] = real(**options)
-        return returned["ds"]
-
-    printed = io.StringIO()
-    with pytest.MonkeyPatch.context() as patch, contextlib.redirect_stdout(printed):
-        patch.setitem(studies.STUDIES, "stability", keep)
-        assert main(["study", "stability", "--smoke", "--out", str(out)]) == 0
-    return out, returned["ds"], printed.getvalue()
+    ds, printed = run_study_cli("stability", out)
+    return out, ds, printed
 
 
 def test_registered():
