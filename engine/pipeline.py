@@ -25,7 +25,7 @@ class Plan:
 
     def __init__(self, rows: list[PlanRow]):
         self.rows = rows
-        self.active = [r.system for r in rows if r.runs]
+        self.active = fused([r.system for r in rows if r.runs])
 
     def __str__(self) -> str:
         head = [("#", "system", "trigger", "status")]
@@ -43,9 +43,31 @@ class Plan:
                 refs = getattr(s, mode)
                 if refs:
                     lines.append(" " * (widths[0] + 2) + f"{mode:<12}" + _grouped(refs))
+        for s in self.active:
+            if getattr(s, "members", None):
+                lines.append(f"fused: {s!r} run as one pass ({s.name})")
         return "\n".join(lines)
 
     __repr__ = __str__
+
+
+def fused(active):
+    """``active`` with each run of consecutive systems that fuse (see
+    :meth:`engine.System.fuse`) replaced by their fused system."""
+    from engine.triggers import always
+
+    out = []
+    for s in active:
+        f = out[-1].fuse(s) if out and out[-1].trigger is always and s.trigger is always else None
+        if f is not None:
+            members = (*getattr(out[-1], "members", (out[-1],)), s)
+            dropped = (set(out[-1].writes) | set(s.writes)) - set(f.writes)
+            others = [o for o in active if all(o is not m for m in members)]
+            if not any(ref in o.reads for o in others for ref in dropped):
+                out[-1] = f
+                continue
+        out.append(s)
+    return out
 
 
 def _grouped(refs) -> str:

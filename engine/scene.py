@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import sys
+from time import perf_counter
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -47,6 +48,9 @@ class Scene:
         self.pipeline = list(pipeline)
         self.seed = seed
         self.clock = Clock()
+        self._unstable = None  # (key, unstable_step result) of the refusal check
+        #: seconds per running system of the last ``run(..., profile=True)``
+        self.timings: dict[str, float] = {}
 
     def add(self, table: Table) -> Table:
         """Add (or replace) a component table, keyed by its ``name``."""
@@ -84,7 +88,7 @@ class Scene:
 
     def run(self, steps: int | None = None, until: float | None = None,
             dt: float | str | None = None, progress: bool | None = None, *,
-            safety: float = 0.5, insist: bool = False):
+            safety: float = 0.5, insist: bool = False, profile: bool = False):
         """Advance the scene by ``steps`` steps, or until its time reaches
         ``until``, with time step ``dt``.
 
@@ -92,6 +96,8 @@ class Scene:
         has several, None if none). The loop, exactly::
 
             plan = check(pipeline)                    # errors before any step
+            # plan.active: the systems that run, consecutive ones that fuse (e.g.
+            # BondKinematics, BondForce(Maxwell), BondBreakage) as one pass
             for system in plan.active: system.start(scene, plan)
             repeat steps times:
                 zero every accumulator column (force, torque, ...)
@@ -112,6 +118,10 @@ class Scene:
         A progress bar shows on long runs when stderr is a terminal
         (``progress=False`` hides it, True forces it).
 
+        ``profile=True`` times every running system (and the zeroing of the
+        accumulators, as "accumulators"): ``scene.timings`` then maps each
+        to its seconds in this run.
+
         ``dt="auto"`` takes ``safety`` (0 < safety <= 1, default 0.5) times
         :func:`engine.timestep.critical_timestep` of the scene, an estimate
         from the intact bonds that is never above the stability limit of
@@ -123,7 +133,10 @@ class Scene:
         ``critical_timestep(scene).unstable_above``: a single bond's own
         modes, or explicit relaxation's (dt w0)^2 + 2 dt / tau < 4 for it)
         raises ValueError naming the bond, the branch and the bound, before
-        any step, unless ``insist=True``.
+        any step, unless ``insist=True``. That bound is computed at the
+        geometry of the first run after the tables last changed (rows added,
+        a column set, a bond broken, the pipeline changed) and kept for later
+        runs, so a run in many short calls pays for it once.
         """
         if isinstance(dt, str):
             if dt != "auto":
@@ -172,18 +185,27 @@ class Scene:
         def advance(k):
             clock.step, clock.time, clock.last_dt = s0 + k, t0 + k * dt, dt
 
+        spent = [0.0] * (len(active) + 1)
         started = []
         try:
             for s in active:
                 s.start(self, plan)
                 started.append(s)
             for k in range(1, steps + 1):
+                if profile:
+                    tick = perf_counter()
                 for a in accumulators:
                     a.fill(0.0)
+                if profile:
+                    spent[0] += perf_counter() - tick
                 moved = False
                 for n, s in enumerate(active):
                     if triggers[n](clock.step, clock.time, dt):
+                        if profile:
+                            tick = perf_counter()
                         s.run(views[n])
+                        if profile:
+                            spent[n + 1] += perf_counter() - tick
                         if restructuring[n] and [t.version for t in tables] != versions:
                             views, accumulators, versions = bind()
                     if advancing[n]:
@@ -203,18 +225,27 @@ class Scene:
             for s in started:
                 s.stop(self)
             bar.close()
+            if profile:
+                self.timings = dict(zip(["accumulators", *map(repr, active)], spent))
         return self._results(active)
 
     def _refuse_unstable(self, dt):
         """Raise ValueError if the bonds make ``dt`` certainly unstable."""
         from engine.timestep import critical_timestep, unstable_step
 
-        try:
-            bound, b, branch = unstable_step(self)
-        except ValueError:
-            return  # nothing the estimate knows about (no bonds, an unknown law)
+        bonds = self.tables.get("bonds")
+        key = (tuple((name, id(t), t.version) for name, t in self.tables.items()),
+               -1 if bonds is None else int(np.count_nonzero(bonds.intact)),
+               tuple(repr(s) for s in self.pipeline))
+        if self._unstable is None or self._unstable[0] != key:
+            try:
+                self._unstable = key, unstable_step(self)
+            except ValueError:
+                self._unstable = key, None  # nothing known (no bonds, an unknown law)
+        if self._unstable[1] is None:
+            return
+        bound, b, branch = self._unstable[1]
         if dt > bound:
-            bonds = self.tables["bonds"]
             estimate = critical_timestep(self)
             raise ValueError(
                 f"Scene.run: dt = {dt!r} s is unstable: bond {b} (particles {bonds.i[b]}-"

@@ -67,6 +67,13 @@ class System:
     def name(self) -> str:
         return type(self).__name__
 
+    def fuse(self, following) -> System | None:
+        """A system doing this one's work and that of ``following`` (the next
+        running system) in one pass, or None (the default). The plan puts it
+        in their place when both run on every step and no other running
+        system reads a column the pair writes but the fused one does not."""
+        return None
+
     def skip_reason(self, tables) -> str | None:
         """Why the system has nothing to do in a scene with these tables
         (None: it runs). The default checks ``requires``. Systems whose

@@ -152,6 +152,7 @@ class Table:
         """Overwrite a whole column (validated like :meth:`add`)."""
         self._data[name][...] = self._validated(name, values, len(self))
         self.initialised.add(name)
+        self.version += 1
 
     # -- adding rows --------------------------------------------------------
     def add(self, **columns) -> range:

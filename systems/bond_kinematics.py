@@ -37,6 +37,14 @@ class BondKinematics(System):
     writes = ("bonds.normal", "bonds.length", "bonds.frame_rotation", "bonds.increment_normal",
               "bonds.increment_tangential", "bonds.increment_twist", "bonds.increment_bend")
 
+    def fuse(self, following):
+        from systems.bond_force import BondForce
+        from systems.bond_step import BondStep
+
+        if isinstance(following, BondForce) and BondStep.fusable(self, following):
+            return BondStep(self, following)
+        return None
+
     def run(self, view):
         p, b = view.particles, view.bonds
         bond_kinematics(p.position, p.velocity, p.angular_velocity, p.radius, b.i, b.j, b.radius,

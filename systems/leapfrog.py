@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 from engine.system import System
-from systems.kernels.leapfrog import kick_drift
+from systems.kernels.leapfrog import first_non_finite, kick_drift, kick_drift_parallel
+
+#: fewer particles than this step serially (no thread start-up)
+PARALLEL_MIN = 4096
 
 
 class Leapfrog(System):
@@ -24,9 +27,11 @@ class Leapfrog(System):
 
     def run(self, view):
         p = view.particles
-        bad = kick_drift(p.position, p.velocity, p.angular_velocity, p.force, p.torque, p.mass,
+        step = kick_drift_parallel if len(p.mass) >= PARALLEL_MIN else kick_drift
+        bad = step(p.position, p.velocity, p.angular_velocity, p.force, p.torque, p.mass,
                          p.inertia, p.fixed_translation, p.fixed_rotation,
                          0.5 * (view.last_dt + view.dt), view.dt)
-        if bad >= 0:
+        if bad:
+            bad = first_non_finite(p.position, p.angular_velocity)
             raise view.non_finite("particles", bad, f"position {p.position[bad].tolist()}, "
                                   f"angular velocity {p.angular_velocity[bad].tolist()}")

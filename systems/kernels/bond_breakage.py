@@ -6,8 +6,10 @@ import math
 
 import numba
 
+from systems.kernels.vector import dot, row
 
-@numba.njit(cache=True)
+
+@numba.njit(cache=True, error_model="numpy")
 def breakage(radius, sigma_max, tau_max, intact, broken_time, normal, force_normal,
              force_tangential, moment_normal, moment_tangential, time, broke):
     """Flag intact bonds whose stress reached a strength (SPEC.md).
@@ -25,14 +27,9 @@ def breakage(radius, sigma_max, tau_max, intact, broken_time, normal, force_norm
         broke[b] = False
         if not intact[b]:
             continue
-        rb = radius[b]
-        area = math.pi * rb * rb
-        bend = 0.25 * math.pi * rb**4
-        fn = (force_normal[b, 0] * normal[b, 0] + force_normal[b, 1] * normal[b, 1]
-              + force_normal[b, 2] * normal[b, 2])
-        sigma = fn / area + _norm(moment_tangential[b]) * rb / bend
-        tau = _norm(force_tangential[b]) / area + _norm(moment_normal[b]) * rb / (2.0 * bend)
-        if sigma >= sigma_max[b] or tau >= tau_max[b]:
+        if breaks(row(normal, b), row(force_normal, b), row(force_tangential, b),
+                  row(moment_normal, b), row(moment_tangential, b), radius[b], sigma_max[b],
+                  tau_max[b]):
             intact[b] = False
             broken_time[b] = time
             broke[b] = True
@@ -41,5 +38,11 @@ def breakage(radius, sigma_max, tau_max, intact, broken_time, normal, force_norm
 
 
 @numba.njit(cache=True, inline="always")
-def _norm(v):
-    return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+def breaks(n, fn, ft, mn, mt, rb, sigma_max, tau_max):
+    """Whether one bond's state (tuples) reaches a strength: sigma >= sigma_max
+    or tau >= tau_max (the formulas of breakage)."""
+    area = math.pi * rb * rb
+    bend = 0.25 * area * rb * rb
+    sigma = dot(fn, n) / area + math.sqrt(dot(mt, mt)) * rb / bend
+    tau = math.sqrt(dot(ft, ft)) / area + math.sqrt(dot(mn, mn)) * rb / (2.0 * bend)
+    return sigma >= sigma_max or tau >= tau_max

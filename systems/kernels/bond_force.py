@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import numba
-import numpy as np
-
-from systems.kernels.vector import cross
+from systems.kernels.vector import add, row, scale, sub, vcross
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def apply_bond_loads(position, i, j, intact, force_normal, force_tangential, moment_normal,
                      moment_tangential, force, torque, sign, only):
     """Add (sign = 1) or take back (sign = -1) the loads of bonds on their particles.
@@ -21,9 +19,6 @@ def apply_bond_loads(position, i, j, intact, force_normal, force_tangential, mom
     particle j gets -F and -(M_n + M_t) + (r_c / 2) x F_t. Serial: race-free
     and deterministic.
     """
-    rc = np.empty(3)
-    lever = np.empty(3)
-    ft = np.empty(3)
     for b in range(i.shape[0]):
         if only.shape[0] > 0:
             if not only[b]:
@@ -31,14 +26,21 @@ def apply_bond_loads(position, i, j, intact, force_normal, force_tangential, mom
         elif not intact[b]:
             continue
         p, q = i[b], j[b]
+        f, mp, mq = loads(sub(row(position, q), row(position, p)), row(force_normal, b),
+                          row(force_tangential, b), row(moment_normal, b),
+                          row(moment_tangential, b))
         for d in range(3):
-            rc[d] = 0.5 * (position[q, d] - position[p, d])
-            ft[d] = force_tangential[b, d]
-        cross(rc, ft, lever)
-        for d in range(3):
-            f = sign * (force_normal[b, d] + ft[d])
-            m = sign * (moment_normal[b, d] + moment_tangential[b, d])
-            force[p, d] += f
-            force[q, d] -= f
-            torque[p, d] += m + sign * lever[d]
-            torque[q, d] += -m + sign * lever[d]
+            force[p, d] += sign * f[d]
+            force[q, d] -= sign * f[d]
+            torque[p, d] += sign * mp[d]
+            torque[q, d] += sign * mq[d]
+
+
+@numba.njit(cache=True, inline="always")
+def loads(rc, fn, ft, mn, mt):
+    """One bond's loads (tuples) from its centre vector r_c = x_j - x_i and
+    state: (F, M_i, M_j) with F = F_n + F_t on particle i (-F on j),
+    M_i = M_n + M_t + (r_c / 2) x F_t, M_j = -(M_n + M_t) + (r_c / 2) x F_t."""
+    lever = vcross(scale(0.5, rc), ft)
+    m = add(mn, mt)
+    return add(fn, ft), add(m, lever), sub(lever, m)

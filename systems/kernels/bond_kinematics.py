@@ -5,68 +5,53 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
-from systems.kernels.vector import cross, dot
-
-
-@numba.njit(cache=True, inline="always")
-def align(m, n, out, a):
-    """The rotation taking unit vector m onto unit vector n about m x n
-    (Rodrigues: c I + [a]x + a a^T / (1 + c), a = m x n, c = m . n), into
-    the (3, 3) ``out`` (``a``: a (3,) scratch array); a half turn about an
-    axis normal to m when n = -m."""
-    cross(m, n, a)
-    c = dot(m, n)
-    if c > -1.0 + 1e-12:
-        f = 1.0 / (1.0 + c)
-        for r in range(3):
-            for s in range(3):
-                out[r, s] = a[r] * a[s] * f
-            out[r, r] += c
-        out[0, 1] -= a[2]
-        out[1, 0] += a[2]
-        out[0, 2] += a[1]
-        out[2, 0] -= a[1]
-        out[1, 2] -= a[0]
-        out[2, 1] += a[0]
-    else:
-        e = np.zeros(3)  # practically never: no allocation on the usual path
-        e[0 if abs(m[0]) < 0.9 else 1] = 1.0
-        cross(m, e, a)
-        s2 = dot(a, a)
-        for r in range(3):
-            for s in range(3):
-                out[r, s] = 2.0 * a[r] * a[s] / s2 - (1.0 if r == s else 0.0)
+from systems.kernels.vector import (add, axpy, compose, dot, matrix, onto, put, row, scale, sub,
+                                    turn, vcross)
 
 
 @numba.njit(cache=True, inline="always")
-def spin(n, phi, out):
-    """The rotation by angle phi about unit vector n, into (3, 3) ``out``."""
-    co, si = math.cos(phi), math.sin(phi)
-    for r in range(3):
-        for s in range(3):
-            out[r, s] = (1.0 - co) * n[r] * n[s]
-        out[r, r] += co
-    out[0, 1] -= si * n[2]
-    out[1, 0] += si * n[2]
-    out[0, 2] += si * n[1]
-    out[2, 0] -= si * n[1]
-    out[1, 2] -= si * n[0]
-    out[2, 1] += si * n[0]
+def half_tan_ratio(a2):
+    """tan(a / 2) / (a / 2) for a = sqrt(a2) (a < pi), its Taylor series to
+    (a / 2)^6 below a / 2 = 0.01 (truncation < 1e-17)."""
+    x2 = 0.25 * a2
+    if x2 < 1e-4:
+        return 1.0 + x2 * (1.0 / 3.0 + x2 * (2.0 / 15.0 + x2 * (17.0 / 315.0)))
+    x = math.sqrt(x2)
+    return math.tan(x) / x
 
 
 @numba.njit(cache=True, inline="always")
-def rotation(phi, out, axis):
-    """The rotation by the rotation vector phi (angle |phi| about phi / |phi|),
-    into (3, 3) ``out`` (``axis``: a (3,) scratch array)."""
-    angle = math.sqrt(dot(phi, phi))
-    for d in range(3):
-        axis[d] = phi[d] / angle if angle > 0.0 else 0.0
-    spin(axis, angle, out)
+def motion(xp, xq, vp, vq, wp, wq, n_prev, dt):
+    """One bond's kinematics over the step (the formulas of bond_kinematics),
+    from its particles' positions and half-step velocities (tuples) and the
+    previous unit normal. Returns (n, dist, dd_n, dd_t, dphi_n, dphi_t, w, q):
+    the current normal and centre distance, the four increments and T as the
+    unit quaternion (w, q)."""
+    rc = sub(xq, xp)
+    disp = scale(dt, sub(vq, vp))
+    mid = axpy(rc, -0.5, disp)
+    phi = scale(0.5 * dt, add(wp, wq))
+    wr = scale(dt, sub(wp, wq))
+    dist = math.sqrt(dot(rc, rc))
+    n = scale(1.0 / dist if dist < math.inf else math.nan, rc)  # overflow: non-finite
+    a2 = dot(phi, phi)
+    h = half_tan_ratio(a2)
+    delta = axpy(disp, -h, vcross(phi, mid))
+    m = scale(1.0 / math.sqrt(dot(mid, mid)), mid)
+    sv = dot(m, delta)
+    sw = dot(m, wr)
+    wh, qh = onto(m, n)
+    dd_t = turn(wh, qh, axpy(delta, -sv, m))
+    dphi_t = turn(wh, qh, axpy(wr, -sw, m))
+    wm = 1.0 / math.sqrt(1.0 + 0.25 * h * h * a2)  # cos(a / 2) from tan(a / 2) = h a / 2
+    qm = scale(0.5 * h * wm, phi)
+    wr_, qr = onto(turn(wm, qm, n_prev), n)
+    w, q = compose(wr_, qr, wm, qm)
+    return n, dist, scale(sv, n), dd_t, scale(sw, n), dphi_t, w, q
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def bond_kinematics(position, velocity, angular_velocity, particle_radius, i, j, bond_radius,
                     intact, normal, length, frame_rotation, increment_normal,
                     increment_tangential, increment_twist, increment_bend, dt):
@@ -107,57 +92,22 @@ def bond_kinematics(position, velocity, angular_velocity, particle_radius, i, j,
     that takes the previous normal onto n and equals the rigid rotation of
     the pair when the motion is rigid. Broken bonds are skipped.
     """
-    rc = np.empty(3)
-    mid = np.empty(3)
-    n = np.empty(3)
-    phi = np.empty(3)
-    wr = np.empty(3)
-    delta = np.empty(3)
-    turned = np.empty(3)
-    scratch = np.empty(3)
-    mean = np.empty((3, 3))
-    half = np.empty((3, 3))
-    rest = np.empty((3, 3))
     for b in range(i.shape[0]):
         if not intact[b]:
             continue
         p, q = i[b], j[b]
-        for d in range(3):
-            rc[d] = position[q, d] - position[p, d]
-            delta[d] = dt * (velocity[q, d] - velocity[p, d])
-            mid[d] = rc[d] - 0.5 * delta[d]
-            phi[d] = 0.5 * dt * (angular_velocity[p, d] + angular_velocity[q, d])
-            wr[d] = dt * (angular_velocity[p, d] - angular_velocity[q, d])
-        dist = math.sqrt(dot(rc, rc))
+        n, dist, dd_n, dd_t, dphi_n, dphi_t, w, quat = motion(
+            row(position, p), row(position, q), row(velocity, p), row(velocity, q),
+            row(angular_velocity, p), row(angular_velocity, q), row(normal, b), dt)
         rb = bond_radius[b]
         length[b] = (dist - math.sqrt(particle_radius[p] ** 2 - rb * rb)
                      - math.sqrt(particle_radius[q] ** 2 - rb * rb))
-        angle = math.sqrt(dot(phi, phi))
-        cayley = 2.0 * math.tan(0.5 * angle) / angle if angle > 0.0 else 1.0
-        cross(phi, mid, turned)
-        for d in range(3):
-            delta[d] -= cayley * turned[d]
-        dmid = math.sqrt(dot(mid, mid))
-        for d in range(3):
-            n[d] = rc[d] / dist
-            mid[d] /= dmid
-        sv = dot(mid, delta)
-        sw = dot(mid, wr)
-        for d in range(3):
-            delta[d] -= sv * mid[d]
-            wr[d] -= sw * mid[d]
-        align(mid, n, half, scratch)
-        for d in range(3):
-            increment_normal[b, d] = sv * n[d]
-            increment_twist[b, d] = sw * n[d]
-            increment_tangential[b, d] = dot(half[d], delta)
-            increment_bend[b, d] = dot(half[d], wr)
-        rotation(phi, mean, scratch)
-        for d in range(3):
-            turned[d] = dot(mean[d], normal[b])
-        align(turned, n, rest, scratch)
+        put(normal, b, n)
+        put(increment_normal, b, dd_n)
+        put(increment_tangential, b, dd_t)
+        put(increment_twist, b, dphi_n)
+        put(increment_bend, b, dphi_t)
+        T = matrix(w, quat)
         for r in range(3):
-            for s in range(3):
-                frame_rotation[b, r, s] = (rest[r, 0] * mean[0, s] + rest[r, 1] * mean[1, s]
-                                           + rest[r, 2] * mean[2, s])
-            normal[b, r] = n[r]
+            for c in range(3):
+                frame_rotation[b, r, c] = T[r][c]

@@ -6,9 +6,8 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True)
-def kick_drift(position, velocity, angular_velocity, force, torque, mass, inertia,
-               fixed_translation, fixed_rotation, kick, dt):
+def _kick_drift(position, velocity, angular_velocity, force, torque, mass, inertia,
+                fixed_translation, fixed_rotation, kick, dt):
     """One leapfrog step: v += F / m * kick, w += M / I * kick, x += v * dt.
 
     position, velocity, angular_velocity : (n, 3) float64 [m, m/s, rad/s], updated
@@ -16,10 +15,11 @@ def kick_drift(position, velocity, angular_velocity, force, torque, mass, inerti
     mass, inertia : (n,) float64 [kg, kg m2]
     fixed_translation, fixed_rotation : (n,) bool; fixed velocities are kept
     kick : float [s], the span of the kick ((last_dt + dt) / 2); dt : float [s]
-    Returns the first particle whose state went non-finite, or -1.
+    Returns the number of particles whose state went non-finite (find the
+    first with :func:`first_non_finite`).
     """
-    bad = -1
-    for p in range(position.shape[0]):
+    bad = 0
+    for p in numba.prange(position.shape[0]):
         if not fixed_translation[p]:
             a = kick / mass[p]
             for d in range(3):
@@ -32,9 +32,24 @@ def kick_drift(position, velocity, angular_velocity, force, torque, mass, inerti
         for d in range(3):
             position[p, d] += velocity[p, d] * dt
             ok &= np.isfinite(position[p, d]) & np.isfinite(angular_velocity[p, d])
-        if not ok and bad < 0:
-            bad = p
+        if not ok:
+            bad += 1
     return bad
+
+
+#: serial (small scenes) and parallel builds of the same step
+kick_drift = numba.njit(cache=True)(_kick_drift)
+kick_drift_parallel = numba.njit(cache=True, parallel=True)(_kick_drift)
+
+
+@numba.njit(cache=True)
+def first_non_finite(position, angular_velocity):
+    """The first particle with a non-finite position or angular velocity, or -1."""
+    for p in range(position.shape[0]):
+        for d in range(3):
+            if not (np.isfinite(position[p, d]) and np.isfinite(angular_velocity[p, d])):
+                return p
+    return -1
 
 
 @numba.njit(cache=True)

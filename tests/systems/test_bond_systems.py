@@ -39,7 +39,8 @@ def test_breakage_off_is_not_in_the_plan_and_strengthless_bonds_skip_it():
     assert "skipped: consider_breakage=False" in str(scene.plan(show=False))
     strong, _ = anchored_pair(sigma_max=1e9)
     strong.pipeline = default_pipeline(strong)
-    assert any(isinstance(s, BondBreakage) for s in strong.plan(show=False).active)
+    assert any(isinstance(r.system, BondBreakage) and r.runs
+               for r in strong.plan(show=False).rows)
 
 
 def test_damping_must_follow_every_force():
@@ -71,7 +72,7 @@ def test_explicit_relaxation_beyond_two_tau_stops_naming_the_bond(tmp_path):
     scene.particles.fixed_translation[1] = True
     scene.pipeline = default_pipeline(scene, recorders=[
         Recorder(every(10), "force_normal", path=tmp_path / "blowup.nc")])
-    with pytest.raises(NonFiniteError, match=r"BondForce: bond 0 went non-finite \(particles 0-1, "
+    with pytest.raises(NonFiniteError, match=r"Bond(Force|Step): bond 0 went non-finite \(particles 0-1, "
                                              r"Maxwell.*at step \d+, t = ") as err:
         scene.run(steps=100_000, dt=3e-9)
     assert err.value.dataset.sizes["time"] > 1

@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
-from systems.kernels.bond_laws.common import carry, finite, section
+from systems.kernels.bond_laws.common import finite, section
+from systems.kernels.vector import axpy, put, rotated, row, scale, split
 
 EXPLICIT, EXPONENTIAL = 0, 1
 
@@ -27,7 +27,7 @@ def relaxation(dt, tau, mode):
     return math.exp(-z), -math.expm1(-z) / z
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def maxwell(radius, young, poisson, viscosity, length_init, intact, normal,
             frame_rotation, increment_normal, increment_tangential, increment_twist,
             increment_bend, force_normal, force_tangential, moment_normal, moment_tangential,
@@ -47,31 +47,42 @@ def maxwell(radius, young, poisson, viscosity, length_init, intact, normal,
     Returns the first bond whose state went non-finite, or -1.
     """
     bad = -1
-    fn = np.empty(3)
-    ft = np.empty(3)
-    mn = np.empty(3)
-    mt = np.empty(3)
     for b in range(radius.shape[0]):
         if not intact[b]:
             continue
-        n = normal[b]
         T = frame_rotation[b]
-        area, bend, twist, kn, kt = section(radius[b], young[b], poisson[b])
-        inv_l = 1.0 / length_init[b]
-        an, gn = relaxation(dt, viscosity[b] / kn, mode)
-        at, gt = relaxation(dt, viscosity[b] / kt, mode)
-        amt, gmt, amn, gmn = 1.0, 1.0, 1.0, 1.0
-        if relax_moments:
-            amt, gmt, amn, gmn = an, gn, at, gt
-        carry(T, n, force_normal[b], force_tangential[b], fn, ft)
-        carry(T, n, moment_normal[b], moment_tangential[b], mn, mt)
-        for d in range(3):
-            force_normal[b, d] = an * fn[d] + gn * kn * area * inv_l * increment_normal[b, d]
-            force_tangential[b, d] = (at * ft[d]
-                                      + gt * kt * area * inv_l * increment_tangential[b, d])
-            moment_normal[b, d] = amn * mn[d] - gmn * kt * twist * inv_l * increment_twist[b, d]
-            moment_tangential[b, d] = amt * mt[d] - gmt * kn * bend * inv_l * increment_bend[b, d]
-        if bad < 0 and not finite(force_normal[b], force_tangential[b], moment_normal[b],
-                                  moment_tangential[b]):
+        n = row(normal, b)
+        fn, ft, mn, mt = maxwell_bond(
+            split(rotated(T, row(force_normal, b)), n, True),
+            split(rotated(T, row(force_tangential, b)), n, False),
+            split(rotated(T, row(moment_normal, b)), n, True),
+            split(rotated(T, row(moment_tangential, b)), n, False),
+            row(increment_normal, b), row(increment_tangential, b), row(increment_twist, b),
+            row(increment_bend, b), radius[b], young[b], poisson[b], viscosity[b],
+            length_init[b], dt, mode, relax_moments)
+        put(force_normal, b, fn)
+        put(force_tangential, b, ft)
+        put(moment_normal, b, mn)
+        put(moment_tangential, b, mt)
+        if bad < 0 and not finite(fn, ft, mn, mt):
             bad = b
     return bad
+
+
+@numba.njit(cache=True, inline="always")
+def maxwell_bond(fn, ft, mn, mt, dd_n, dd_t, dphi_n, dphi_t, radius, young, poisson, viscosity,
+                 length_init, dt, mode, relax_moments):
+    """One bond's update (tuples): from its state carried with the frame
+    (T F re-projected onto / off the current normal) and its increments to
+    the new (F_n, F_t, M_n, M_t)."""
+    area, bend, twist, kn, kt = section(radius, young, poisson)
+    inv_l = 1.0 / length_init
+    an, gn = relaxation(dt, viscosity / kn, mode)
+    at, gt = relaxation(dt, viscosity / kt, mode)
+    amt, gmt, amn, gmn = 1.0, 1.0, 1.0, 1.0
+    if relax_moments:
+        amt, gmt, amn, gmn = an, gn, at, gt
+    return (axpy(scale(an, fn), gn * kn * area * inv_l, dd_n),
+            axpy(scale(at, ft), gt * kt * area * inv_l, dd_t),
+            axpy(scale(amn, mn), -gmn * kt * twist * inv_l, dphi_n),
+            axpy(scale(amt, mt), -gmt * kn * bend * inv_l, dphi_t))

@@ -1,0 +1,111 @@
+"""BondStep: BondKinematics, BondForce(Maxwell) and BondBreakage fused into one pass."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from components.bonds import bond_length
+from engine.system import System
+from systems.bond_laws.maxwell import Maxwell
+from systems.kernels.bond_step import colour_blocks, maxwell_step, maxwell_step_parallel
+
+#: bonds per block of the parallel pass
+BLOCK = 256
+#: fewer bonds than this run serially in one block (no thread start-up)
+PARALLEL_MIN = 8192
+
+
+class BondStep(System):
+    """The plan's fusion of ``BondKinematics()``, ``BondForce(Maxwell(...))``
+    and, when it follows, ``BondBreakage()``: users never build it, the plan
+    puts it in their place when nothing else running reads the kinematics'
+    work columns (length, frame_rotation, increment_*), which it then never
+    writes. Same formulas through the same per-bond kernel functions, one
+    pass over the bonds instead of four, no work columns in memory traffic.
+    After a run ``bonds.length`` is refreshed from the positions;
+    ``frame_rotation`` and the increments keep whatever they held (record
+    or read one of them in the pipeline and the plan does not fuse).
+
+    Parallel and deterministic: the bonds are cut into blocks of
+    :data:`BLOCK` consecutive bonds, coloured so that no two blocks of a
+    colour share a particle; colours run one after the other, the blocks of a
+    colour in parallel, so every particle receives its loads in the same order
+    whatever the number of threads (results identical with 1 and 2 threads).
+    Scenes of fewer than :data:`PARALLEL_MIN` bonds run serially as one block.
+    """
+
+    requires = ("particles", "bonds")
+    accumulates = ("particles.force", "particles.torque")
+
+    def __init__(self, kinematics, force, breakage=None):
+        super().__init__()
+        self.members = tuple(s for s in (kinematics, force, breakage) if s is not None)
+        self.law = force.law
+        self.breakage = breakage
+        dropped = set(kinematics.writes) - {"bonds.normal"}
+        self.reads = tuple(r for r in dict.fromkeys(
+            (*kinematics.reads, *force.reads, *(breakage.reads if breakage else ())))
+            if r not in dropped)
+        self.writes = ("bonds.normal", *force.writes, *(breakage.writes if breakage else ()))
+        self._blocks = None
+
+    @staticmethod
+    def fusable(kinematics, force) -> bool:
+        """Whether the pair BondKinematics, BondForce(law) has a fused pass."""
+        return isinstance(force.law, Maxwell)
+
+    def fuse(self, following):
+        from systems.bond_breakage import BondBreakage
+
+        if self.breakage is None and isinstance(following, BondBreakage):
+            return BondStep(*self.members, following)
+        return None
+
+    def start(self, scene, plan):
+        b = scene.tables["bonds"]
+        block = BLOCK if len(b) >= PARALLEL_MIN else max(len(b), 1)
+        colour, count = colour_blocks(b.i, b.j, len(scene.tables["particles"]), block)
+        while count < 0:  # too many colours for these blocks: smaller ones
+            block = max(1, block // 4)
+            colour, count = colour_blocks(b.i, b.j, len(scene.tables["particles"]), block)
+        order = np.argsort(colour, kind="stable")
+        start = np.searchsorted(colour[order], np.arange(count + 1))
+        self._blocks = (block, order, start, np.empty((len(colour), 2), dtype=np.int64),
+                        np.zeros(len(b), dtype=np.bool_))
+
+    def stop(self, scene):
+        """Refresh ``bonds.length`` (a function of the positions) for whoever
+        reads it after the run; the other work columns are not kept."""
+        p, b = scene.tables["particles"], scene.tables["bonds"]
+        live = b.intact
+        i, j = b.i[live], b.j[live]
+        b.length[live] = bond_length(np.linalg.norm(p.position[j] - p.position[i], axis=1),
+                                     p.radius[i], p.radius[j], b.radius[live])
+
+    def run(self, view):
+        p, b = view.particles, view.bonds
+        block, order, start, status, broke = self._blocks
+        law = self.law
+        breakage = self.breakage is not None
+        kernel = (maxwell_step_parallel if block < len(b.i) and numba.get_num_threads() > 1
+                  else maxwell_step)
+        kernel(p.position, p.velocity, p.angular_velocity, p.force, p.torque, b.i, b.j,
+               b.radius, b.young, b.poisson, b.viscosity, b.length_init,
+               b.sigma_max if breakage else b.radius, b.tau_max if breakage else b.radius,
+               b.intact, broke, b.normal, b.force_normal, b.force_tangential, b.moment_normal,
+               b.moment_tangential, view.last_dt, law._mode, law.relax_moments, breakage, block,
+               order, start, status)
+        if breakage and status[:, 1].any():
+            now = np.flatnonzero(broke)
+            b.intact[now] = False
+            b.broken_time[now] = view.time
+            broke[now] = False
+        bad = status[:, 0]
+        if bad.max() >= 0:
+            first = int(bad[bad >= 0].min())
+            raise view.non_finite("bonds", first, f"particles {b.i[first]}-{b.j[first]}, "
+                                  f"{law!r}")
+
+    def __repr__(self):
+        return " + ".join(repr(s) for s in self.members)

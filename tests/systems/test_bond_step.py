@@ -1,0 +1,137 @@
+"""The fused bond pass (systems/bond_step.py): the plan fuses BondKinematics,
+BondForce(Maxwell) and BondBreakage only when nothing else reads the work
+columns; the fused pass gives the unfused pipeline's states bit for bit
+(serial) and, in parallel, the same results whatever the thread count; the
+block colouring never puts two blocks that share a particle in one colour."""
+
+import numba
+import numpy as np
+import pytest
+
+import systems.bond_step as bond_step
+from components import Bonds, Particles
+from engine import Scene, default_pipeline, every
+from systems import Recorder
+from systems.bond_laws import Maxwell
+from systems.bond_step import BondStep
+from systems.kernels.bond_step import colour_blocks
+
+COLUMNS = ("position", "velocity", "angular_velocity", "force_normal", "force_tangential",
+           "moment_normal", "moment_tangential", "intact")
+
+
+def block(n=6, seed=1):
+    """A jittered cubic block of n^3 spheres, random velocities and spins,
+    bonds to every neighbour within the gap, strengths that break a few."""
+    rng = np.random.default_rng(seed)
+    g = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3) * 2e-3
+    p = Particles()
+    p.add(position=g + rng.uniform(-2e-5, 2e-5, g.shape), radius=1e-3, density=2500.0)
+    p.velocity = rng.normal(0, 0.05, g.shape)
+    p.angular_velocity = rng.normal(0, 50.0, g.shape)
+    b = Bonds.from_gap(p, 1e-4, radius_ratio=0.5, young=1e8, poisson=0.3, viscosity=1e8 * 2e-6)
+    b.sigma_max = rng.uniform(2e4, 2e6, len(b))
+    return p, b
+
+
+def run(p, b, law, fuse, steps=300):
+    scene = Scene(p, b)
+    extra = [] if fuse else [Recorder(every(10**9), "increment_normal")]  # blocks fusion
+    scene.pipeline = default_pipeline(scene, law=law, recorders=extra)
+    assert any(isinstance(s, BondStep) for s in scene.plan(show=False).active) == fuse
+    scene.run(steps=steps, dt=2e-7, progress=False)
+    return {c: np.array(getattr(p if hasattr(p, c) else b, c)) for c in COLUMNS}
+
+
+@pytest.mark.parametrize("relaxation", ["explicit", "exponential", "trapezoidal"])
+def test_fused_serial_pass_is_the_unfused_pipeline_bit_for_bit(relaxation):
+    """Strengths checked but never reached: the same bits. With bonds
+    breaking, the unfused pipeline adds a breaking bond's loads and takes them
+    back (a + f - f, not exactly a), the fused pass never adds them: the same
+    bonds break on the same steps and the states agree to round-off."""
+    def strong():
+        p, b = block()
+        b.sigma_max = 1e12
+        return p, b
+
+    want = run(*strong(), Maxwell(relaxation), fuse=False)
+    got = run(*strong(), Maxwell(relaxation), fuse=True)
+    assert want["intact"].all()
+    for c in COLUMNS:
+        np.testing.assert_array_equal(got[c], want[c], err_msg=c)
+    want = run(*block(), Maxwell(relaxation), fuse=False)
+    got = run(*block(), Maxwell(relaxation), fuse=True)
+    assert 0 < want["intact"].sum() < want["intact"].size  # some bonds broke
+    np.testing.assert_array_equal(got["intact"], want["intact"])
+    for c in COLUMNS[:-1]:
+        assert np.abs(got[c] - want[c]).max() <= 1e-12 * np.abs(want[c]).max(), c
+
+
+def test_parallel_pass_is_deterministic_across_thread_counts(monkeypatch):
+    """Small blocks (8 bonds) and the parallel kernel forced: 1 and 2 threads
+    give identical bits; against the serial unfused order they differ only by
+    the order of the sums into the particles (round-off)."""
+    monkeypatch.setattr(bond_step, "PARALLEL_MIN", 1)
+    monkeypatch.setattr(bond_step, "BLOCK", 8)
+    threads = numba.get_num_threads()
+    results = []
+    try:
+        for t in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(t)
+            results.append(run(*block(), Maxwell("exponential"), fuse=True))
+    finally:
+        numba.set_num_threads(threads)
+    for c in COLUMNS:
+        np.testing.assert_array_equal(results[0][c], results[1][c], err_msg=c)
+    want = run(*block(), Maxwell("exponential"), fuse=False)
+    np.testing.assert_array_equal(results[0]["intact"], want["intact"])
+    for c in COLUMNS[:-1]:
+        scale = np.abs(want[c]).max()
+        assert np.abs(results[0][c] - want[c]).max() <= 1e-12 * scale, c
+
+
+def test_plan_shows_the_fusion_and_keeps_other_laws_unfused():
+    p, b = block(3)
+    scene = Scene(p, b)
+    scene.pipeline = default_pipeline(scene, law=Maxwell("exponential"))
+    plan = scene.plan(show=False)
+    assert [s.name for s in plan.active] == ["BondStep", "Leapfrog"]
+    assert "fused: BondKinematics() + BondForce(Maxwell(" in str(plan)
+    assert all(r.runs for r in plan.rows)  # the rows still list what the user wrote
+    from systems.bond_laws import Elastic
+    scene.pipeline = default_pipeline(scene, law=Elastic())
+    assert "BondStep" not in [s.name for s in scene.plan(show=False).active]
+
+
+def test_length_is_refreshed_after_a_fused_run():
+    p, b = block(3)
+    scene = Scene(p, b)
+    scene.pipeline = default_pipeline(scene, law=Maxwell("exponential"), breakage=False)
+    scene.run(steps=50, dt=2e-8, progress=False)
+    d = np.linalg.norm(p.position[b.j] - p.position[b.i], axis=1)
+    want = d - 2 * np.sqrt(p.radius[b.i] ** 2 - b.radius**2)
+    np.testing.assert_allclose(b.length, want, rtol=0, atol=1e-18)
+
+
+@pytest.mark.parametrize("size", [1, 8, 64])
+def test_colour_blocks_never_share_a_particle_within_a_colour(size):
+    p, b = block(5, seed=3)
+    order = np.random.default_rng(0).permutation(len(b))  # a scrambled bond order too
+    for i, j in ((b.i, b.j), (b.i[order], b.j[order])):
+        colour, count = colour_blocks(i, j, len(p), size)
+        assert count > 0
+        owner = {}
+        for k, c in enumerate(colour):
+            for q in np.concatenate([i[k * size:(k + 1) * size], j[k * size:(k + 1) * size]]):
+                assert owner.setdefault((c, int(q)), k) == k
+
+
+def test_profile_times_every_running_system():
+    p, b = block(3)
+    scene = Scene(p, b)
+    scene.pipeline = default_pipeline(scene, law=Maxwell("exponential"))
+    scene.run(steps=20, dt=2e-8, progress=False, profile=True)
+    names = list(scene.timings)
+    assert names[0] == "accumulators" and names[-1] == "Leapfrog()"
+    assert names[1].startswith("BondKinematics() + BondForce(")
+    assert all(t >= 0 for t in scene.timings.values()) and sum(scene.timings.values()) > 0
