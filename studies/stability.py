@@ -16,7 +16,9 @@ F <- a F + g k du act on (dt v, dt^2 F / m) by [[1, -1], [g W, a - g W]]
 
 - explicit (a = 1 - z, g = 1): W + 2 z < 4;
 - exponential (a = e^-z, g = (1 - e^-z) / z): W < 2 z coth(z / 2);
-- elastic (a = 1, g = 1): dt w0 < 2.
+- elastic (a = 1, g = 1): dt w0 < 2;
+- trapezoidal (a = (1 - z / 2) / (1 + z / 2), g = 1 / (1 + z / 2), not
+  mapped here): 2 (1 + a) / g = 4, so dt w0 < 2 for every tau, as elastic.
 
 *Rotational.* A free chain of four light spheres (a tenth of the solid
 sphere's inertia) on fat bonds, elastic: its fastest mode lives in the
@@ -82,7 +84,7 @@ def boundary(relaxation, tau_ratio):
             limit = 4.0 - 2.0 * z
         elif relaxation == "exponential":
             limit = np.where(np.isinf(s), 4.0, 2.0 * z / np.tanh(z / 2.0))
-        elif relaxation == "elastic":
+        elif relaxation in ("elastic", "trapezoidal"):
             limit = np.full_like(s, 4.0)
         else:
             raise ValueError(relaxation)
@@ -97,6 +99,8 @@ def spectral_radius(relaxation, dt_ratio, tau_ratio):
         a, g = 1.0, 1.0
     elif relaxation == "explicit":
         a, g = 1.0 - z, 1.0
+    elif relaxation == "trapezoidal":
+        a, g = (1.0 - z / 2) / (1.0 + z / 2), 1.0 / (1.0 + z / 2)
     else:
         a, g = math.exp(-z), -math.expm1(-z) / z
     return float(np.abs(np.linalg.eigvals([[1.0, -1.0], [g * W, a - g * W]])).max())

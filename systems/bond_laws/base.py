@@ -10,8 +10,11 @@ MATERIAL = ("bonds.radius", "bonds.young", "bonds.poisson", "bonds.length_init")
 #: The state every law writes: the bond's action on particle i.
 STATE = ("bonds.force_normal", "bonds.force_tangential", "bonds.moment_normal",
          "bonds.moment_tangential")
-#: Relaxation updates of the laws that have them.
+#: Relaxation updates of every law that has the option.
 RELAXATION = {"explicit": 0, "exponential": 1}
+#: Maxwell's: those and the trapezoidal rule (kernel codes of
+#: systems/kernels/bond_laws/maxwell.py).
+MAXWELL_RELAXATION = {**RELAXATION, "trapezoidal": 2}
 
 
 class BondLaw:
@@ -43,8 +46,11 @@ class BondLaw:
         return f"{type(self).__name__}({args})"
 
 
-def relaxation_mode(law: str, value: str) -> int:
-    if value not in RELAXATION:
-        raise ValueError(f"{law}.relaxation: expected 'explicit' or 'exponential', "
+def relaxation_mode(law: str, value: str, modes: dict = RELAXATION) -> int:
+    """The kernel code of the relaxation update ``value`` among ``modes``
+    (ValueError naming the law and the choices otherwise)."""
+    if value not in modes:
+        names = [repr(m) for m in modes]
+        raise ValueError(f"{law}.relaxation: expected {', '.join(names[:-1])} or {names[-1]}, "
                          f"got {value!r}")
-    return RELAXATION[value]
+    return modes[value]

@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-from systems.bond_laws.base import KINEMATICS, MATERIAL, BondLaw, relaxation_mode
+from systems.bond_laws.base import (
+    KINEMATICS,
+    MATERIAL,
+    MAXWELL_RELAXATION,
+    BondLaw,
+    relaxation_mode,
+)
 from systems.kernels.bond_laws.maxwell import maxwell
 
 
@@ -22,9 +28,15 @@ class Maxwell(BondLaw):
     ``relaxation="explicit"`` (the sheet's): a = 1 - dt / tau, g = 1, first
     order, unstable for dt > 2 tau. ``"exponential"``: a = exp(-z),
     g = (1 - exp(-z)) / z, z = dt / tau: exact for constant velocity over the
-    step, second order, stable for any dt / tau. ``relax_moments=True`` lets
-    M_t relax with tau_n and M_n with tau_t. viscosity = inf is the elastic
-    limit.
+    step, second order, stable for any dt / tau. ``"trapezoidal"``: the
+    trapezoidal rule (Crank-Nicolson) on dF/dt = k du/dt - F / tau with the
+    step's rate dd / dt, (F' - F) / dt = k dd / dt - (F' + F) / (2 tau), so
+    a = (1 - z / 2) / (1 + z / 2), g = 1 / (1 + z / 2): second order and
+    A-stable (|a| < 1 for every z > 0; with leapfrog, a mass on such a bond
+    is stable while dt w0 < 2 whatever tau), but not L-stable: for dt >> tau,
+    a -> -1 and a stored force flips sign every step as it decays.
+    ``relax_moments=True`` lets M_t relax with tau_n and M_n with tau_t.
+    viscosity = inf is the elastic limit.
 
     Source: MUSEN's model sheet "Solid bond model: Maxwell model"
     (shared/seed/maxwell_bond_model.md), with the corrections of SPEC.md
@@ -39,7 +51,7 @@ class Maxwell(BondLaw):
     options = ("relaxation", "relax_moments")
 
     def __init__(self, relaxation: str = "explicit", relax_moments: bool = False):
-        self._mode = relaxation_mode("Maxwell", relaxation)
+        self._mode = relaxation_mode("Maxwell", relaxation, MAXWELL_RELAXATION)
         self.relaxation = relaxation
         self.relax_moments = bool(relax_moments)
 

@@ -3,7 +3,8 @@
 One bond between two spheres whose motion is prescribed (no inertia), so every
 bond quantity has an exact answer:
 
-1. axial ramp at constant velocity from rest (both relaxation updates),
+1. axial ramp at constant velocity from rest (every relaxation update:
+   explicit, exponential, trapezoidal; most tests below run all three),
 2. step strain then hold (relaxation),
 3. shear by a tangential offset, bending, torsion (moments do not relax unless
    ``relax_moments``),
@@ -136,29 +137,46 @@ def pair(request):
     return Pair(**GEOMETRIES[request.param])
 
 
-# -- closed forms of the two relaxation updates --------------------------------------
+# -- closed forms of the relaxation updates --------------------------------------------
+#: Maxwell's relaxation updates: F <- a F + g k dd per step, z = dt / tau.
+RELAXATIONS = ["explicit", "exponential", "trapezoidal"]
+
+
+def log_decay(z, relaxation):
+    """log a, without cancellation: explicit log(1 - z), exponential -z,
+    trapezoidal log((1 - z / 2) / (1 + z / 2)) = -z - z^3 / 12 - ..."""
+    if relaxation == "explicit":
+        return math.log1p(-z)
+    if relaxation == "exponential":
+        return -z
+    return math.log1p(-z / 2) - math.log1p(z / 2)
+
+
 def decay(z, k, relaxation):
-    """a^k: the factor a stored force keeps after k steps (a = 1 - z or e^-z)."""
-    k = np.asarray(k, dtype=float)
-    return (1 - z) ** k if relaxation == "explicit" else np.exp(-k * z)
+    """a^k: the factor a stored force keeps after k steps."""
+    return np.exp(np.asarray(k, dtype=float) * log_decay(z, relaxation))
 
 
 def gain(z, relaxation):
-    """g: the factor on the elastic increment k dd of one step (1 or (1 - e^-z)/z)."""
-    return 1.0 if relaxation == "explicit" else -math.expm1(-z) / z
+    """g: the factor on the elastic increment k dd of one step: 1 (explicit),
+    (1 - e^-z) / z (exponential), 1 / (1 + z / 2) (trapezoidal)."""
+    if relaxation == "explicit":
+        return 1.0
+    if relaxation == "exponential":
+        return -math.expm1(-z) / z
+    return 1.0 / (1.0 + z / 2)
 
 
 def ramp(z, k, relaxation):
     """1 - a^k, written without cancellation: F_k / (k v tau) of a ramp from rest.
 
-    explicit: sum_{m<k} (1 - z)^m k v dt = k v tau [1 - (1 - z)^k];
-    exponential: sum_{m<k} e^{-mz} k v dt (1 - e^{-z}) / z = k v tau (1 - e^{-kz}),
-    the continuous Maxwell answer at t = k dt.
+    F_k = a F_{k-1} + g k v dt from F_0 = 0 is the geometric sum
+    g k v dt (1 - a^k) / (1 - a), and in every mode g dt / (1 - a) = tau:
+    explicit (1 - a = z, g = 1), exponential (1 - a = 1 - e^-z = z g), and
+    trapezoidal (1 - a = z / (1 + z / 2) = z g). So F_k = k v tau (1 - a^k):
+    for the exponential update the continuous Maxwell answer at t = k dt.
     """
-    k = np.asarray(k, dtype=float)
-    if relaxation == "explicit":
-        return -np.expm1(k * math.log1p(-z))
-    return -np.expm1(-k * z)
+    return -np.expm1(np.asarray(k, dtype=float) * log_decay(z, relaxation))
 
 
 # -- drivers: prescribed motion without inertia -------------------------------------
@@ -232,13 +250,15 @@ def normal_component(ds):
 
 
 # -- 1. axial ramp --------------------------------------------------------------------
-@pytest.mark.parametrize("relaxation", ["explicit", "exponential"])
+@pytest.mark.parametrize("relaxation", RELAXATIONS)
 def test_axial_ramp_from_rest(pair, relaxation):
     """Particle i clamped, particle j pulled along n at constant v through the
     engine's own prescribed motion (Leapfrog on fixed particles). The state of
-    step k has seen k increments v dt, so F_k = k_a v tau [1 - a^k]: for the
+    step k has seen k increments v dt, so F_k = k_a v tau [1 - a^k] (the linear
+    recurrence F_k = a F_{k-1} + g k_a v dt summed, :func:`ramp`): for the
     explicit update the exact discrete sequence with a = 1 - z, for the
-    exponential one the continuous Maxwell answer k_a v tau (1 - e^{-t_k/tau}).
+    trapezoidal one with a = (1 - z / 2) / (1 + z / 2), for the exponential
+    one the continuous Maxwell answer k_a v tau (1 - e^{-t_k/tau}).
     Stretching pulls particle i towards j: F_n along +n, -F_n on j."""
     v, steps = 2e-3, 250
     tau, _ = pair.taus()
@@ -278,10 +298,13 @@ def test_axial_ramp_from_rest(pair, relaxation):
     # the two updates really differ here (so the 1e-12 above discriminates):
     # the explicit one runs ahead of the continuous answer, by at most about F_inf z / (2e)
     # ((1 - z)^k = e^{-kz} (1 - k z^2 / 2 + ...), largest at kz = 1)
-    if relaxation == "explicit":
-        gap = np.max(np.abs(F - pair.k_a * v * tau * -np.expm1(-t / tau))) / (pair.k_a * v * tau)
-        print(f"  explicit - continuous: {gap:.4e}, z / (2e) = {z / (2 * math.e):.4e}")
-        assert abs(gap - z / (2 * math.e)) <= 0.05 * z / (2 * math.e)
+    # The trapezoidal one runs ahead too, at second order: log a = -z - z^3 / 12 - ...,
+    # so a^k = e^{-kz} (1 - k z^3 / 12 + ...), largest gap z^2 / (12 e) at kz = 1.
+    gap = np.max(np.abs(F - pair.k_a * v * tau * -np.expm1(-t / tau))) / (pair.k_a * v * tau)
+    predicted = {"explicit": z / (2 * math.e), "trapezoidal": z**2 / (12 * math.e)}
+    if relaxation in predicted:
+        print(f"  {relaxation} - continuous: {gap:.4e}, predicted {predicted[relaxation]:.4e}")
+        assert abs(gap - predicted[relaxation]) <= 0.05 * predicted[relaxation]
     # after run(steps=m) the tables hold the bond state of step m - 1 (the last
     # one evaluated) but the positions of step m (the integrator moved on)
     assert np.array_equal(scene.bonds.force_normal, ds.force_normal.values[-1])
@@ -291,13 +314,14 @@ def test_axial_ramp_from_rest(pair, relaxation):
 
 
 # -- 2. step strain, hold -------------------------------------------------------------
-@pytest.mark.parametrize("relaxation", ["explicit", "exponential"])
+@pytest.mark.parametrize("relaxation", RELAXATIONS)
 def test_step_strain_then_hold(pair, relaxation):
     """j is displaced by x0 along n over the first step, then held. The engine
     sees the displacement as velocity x0/dt over that step, so the force at
     step 1 is F0 = k_a x0 g (g = 1 explicit, (1 - e^-z)/z exponential, the
-    exact Maxwell response to a ramp over one step). Then F_k = F0 a^(k-1):
-    exponential F0 exp(-(t_k - t_1)/tau), explicit F0 (1 - z)^(k-1)."""
+    exact Maxwell response to a ramp over one step, 1 / (1 + z / 2)
+    trapezoidal). Then F_k = F0 a^(k-1): exponential F0 exp(-(t_k - t_1)/tau),
+    explicit F0 (1 - z)^(k-1), trapezoidal F0 ((1 - z / 2) / (1 + z / 2))^(k-1)."""
     x0, steps = 1e-6, 250
     tau, _ = pair.taus()
     z = DT / tau
@@ -313,8 +337,10 @@ def test_step_strain_then_hold(pair, relaxation):
     assert abs(F[1] / F0 - 1) <= 1e-12
     if relaxation == "exponential":
         want = F0 * np.exp(-(t[1:] - t[1]) / tau)
-    else:
+    elif relaxation == "explicit":
         want = F0 * (1 - z) ** (k[1:] - 1.0)
+    else:
+        want = F0 * ((1 - z / 2) / (1 + z / 2)) ** (k[1:] - 1.0)
     err = np.max(np.abs(F[1:] / want - 1))
     print(f"step strain {relaxation}: max rel err {err:.2e}")
     assert err <= 1e-12
@@ -330,7 +356,7 @@ def test_step_strain_then_hold(pair, relaxation):
 
 
 # -- 3. shear, bending, torsion -------------------------------------------------------
-@pytest.mark.parametrize("relaxation", ["explicit", "exponential"])
+@pytest.mark.parametrize("relaxation", RELAXATIONS)
 def test_shear_offset_then_relax(pair, relaxation):
     """j is offset by delta along the tangent t1 over the first step, rotations
     held at zero, then held. |F_t| = k_s delta g_t, along +t1 on particle i
@@ -375,7 +401,7 @@ def test_shear_offset_then_relax(pair, relaxation):
 
 
 @pytest.mark.parametrize("relax_moments", [False, True])
-@pytest.mark.parametrize("relaxation", ["explicit", "exponential"])
+@pytest.mark.parametrize("relaxation", RELAXATIONS)
 def test_moments_hold_while_forces_relax(pair, relaxation, relax_moments):
     """In one step: stretch x0 along n, bend by theta_b about t2 and twist by
     theta_n about n, the rotations as opposite spins of the two spheres
@@ -466,7 +492,7 @@ def test_rigid_motion_gives_no_increment(pair, motion):
 
 
 @pytest.mark.parametrize("viscosity", [np.inf, 7 * ETA], ids=["elastic", "viscous"])
-@pytest.mark.parametrize("relaxation", ["explicit", "exponential"])
+@pytest.mark.parametrize("relaxation", RELAXATIONS)
 def test_preloaded_pair_spun_rigidly_through_a_full_turn(pair, relaxation, viscosity):
     """A pre-loaded pair (F_n, F_t, M_n, M_t all non-zero) translated and spun
     rigidly through one full turn about an oblique axis through a point off the

@@ -173,7 +173,8 @@ def maxwell_creep(m, k_a, tau, P, interval, count):
 @pytest.mark.parametrize("geometry, w0_tau", [(((1, 0, 0), 1e-3, 1e-3), 1.0),
                                               (((1, -2, 0.7), 0.8e-3, 1.3e-3), 2.0)],
                          ids=["axial", "oblique-unequal"])
-@pytest.mark.parametrize("relaxation, order", [("explicit", 1.0), ("exponential", 2.0)])
+@pytest.mark.parametrize("relaxation, order", [("explicit", 1.0), ("exponential", 2.0),
+                                               ("trapezoidal", 2.0)])
 def test_order_of_convergence_under_a_constant_pull(geometry, w0_tau, relaxation, order):
     """Constant pull P along the bond from rest, w0 = sqrt(k_a / m), end time
     12 / w0 (2 periods, then creep), w0 dt = 0.05 ... 0.003125 (5 levels).
@@ -182,7 +183,9 @@ def test_order_of_convergence_under_a_constant_pull(geometry, w0_tau, relaxation
     order) plus ~ (w0 dt)^2 from leapfrog; their ratio is ~ w0 dt w0 tau <= 0.1
     at the coarsest level, so the slope is 1 within a few hundredths. The
     exponential one has only the (w0 dt)^2 terms (next ones ~ (w0 dt)^4), and
-    its finest error (~1e-7) is far above round-off.
+    its finest error (~1e-7) is far above round-off. The trapezoidal update
+    adds a relaxation error of the same order, ~ z^2 = (w0 dt / w0 tau)^2
+    (its a and g match e^-z and (1 - e^-z) / z to O(z^3) and O(z^2)).
     """
     levels = 5
     errors, steps_ = [], []

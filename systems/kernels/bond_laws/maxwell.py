@@ -9,7 +9,7 @@ import numpy as np
 
 from systems.kernels.bond_laws.common import carry, finite, section
 
-EXPLICIT, EXPONENTIAL = 0, 1
+EXPLICIT, EXPONENTIAL, TRAPEZOIDAL = 0, 1, 2
 
 
 @numba.njit(cache=True, inline="always")
@@ -17,11 +17,17 @@ def relaxation(dt, tau, mode):
     """(a, g): a stored force relaxes to a F, an increment adds g k dd.
 
     explicit: a = 1 - dt / tau, g = 1; exponential: a = exp(-z),
-    g = (1 - exp(-z)) / z with z = dt / tau (exact for constant velocity).
+    g = (1 - exp(-z)) / z with z = dt / tau (exact for constant velocity);
+    trapezoidal (Crank-Nicolson on dF/dt = k du/dt - F / tau with du/dt the
+    step's mean rate dd / dt): a = (1 - z / 2) / (1 + z / 2),
+    g = 1 / (1 + z / 2). z = 0 (tau = inf) gives (1, 1) in every mode.
     """
     z = dt / tau
     if mode == EXPLICIT:
         return 1.0 - z, 1.0
+    if mode == TRAPEZOIDAL:
+        g = 1.0 / (1.0 + 0.5 * z)
+        return (1.0 - 0.5 * z) * g, g
     if z == 0.0:
         return 1.0, 1.0
     return math.exp(-z), -math.expm1(-z) / z
@@ -42,7 +48,8 @@ def maxwell(radius, young, poisson, viscosity, length_init, intact, normal,
     increment_twist, increment_bend : (nb, 3) float64 [rad]
     force_normal, force_tangential : (nb, 3) float64 [N], updated in place
     moment_normal, moment_tangential : (nb, 3) float64 [N m], updated in place
-    dt : float [s], the span of the increments; mode : EXPLICIT or EXPONENTIAL
+    dt : float [s], the span of the increments; mode : EXPLICIT, EXPONENTIAL or
+    TRAPEZOIDAL
     relax_moments : bool, M_t relaxes with tau_n and M_n with tau_t
     Returns the first bond whose state went non-finite, or -1.
     """
