@@ -55,7 +55,8 @@ blow-up step); for it only forward Euler's own dt r2 < 2 counts as known
 unstable. A state acting on no integrated degree of freedom is
 not checked: its own explicit update diverges for dt > 2 tau and the run
 stops with NonFiniteError naming the bond. Exponential relaxation adds no
-limit (REFERENCE.md: never tighter than the elastic one).
+limit (REFERENCE.md: never tighter than the elastic one), nor does the
+trapezoidal one (dt w0 < 2 for every tau: studies/stability.py).
 
 *Kelvin-Voigt* (dashpot on the half-step velocity): a mass on a spring and
 dashpot (w0, gamma = c / m) under leapfrog is stable while
