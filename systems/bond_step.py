@@ -8,12 +8,15 @@ import numpy as np
 from components.bonds import bond_length
 from engine.system import System
 from systems.bond_laws.maxwell import Maxwell
-from systems.kernels.bond_step import colour_blocks, maxwell_step, maxwell_step_parallel
+from systems.kernels.bond_step import (colour_blocks, maxwell_step, maxwell_step_parallel,
+                                      morton_codes)
 
 #: bonds per block of the parallel pass
 BLOCK = 256
 #: fewer bonds than this run serially in one block (no thread start-up)
 PARALLEL_MIN = 8192
+#: the table's own bond order is kept when its blocks need at most this many colours
+LOCAL_COLOURS = 12
 
 
 class BondStep(System):
@@ -32,7 +35,12 @@ class BondStep(System):
     colour share a particle; colours run one after the other, the blocks of a
     colour in parallel, so every particle receives its loads in the same order
     whatever the number of threads (results identical with 1 and 2 threads).
-    Scenes of fewer than :data:`PARALLEL_MIN` bonds run serially as one block.
+    Blocks follow the table's bond order when it is local (at most
+    :data:`LOCAL_COLOURS` colours: bonds built from a packing by
+    ``Bonds.from_gap``); otherwise the bonds are visited in Z-order (Morton)
+    of their midpoints, so that a block touches neighbouring particles. The
+    table itself, and every record, stay in the user's order. Scenes of fewer
+    than :data:`PARALLEL_MIN` bonds run serially as one block, in table order.
     """
 
     requires = ("particles", "bonds")
@@ -63,16 +71,26 @@ class BondStep(System):
         return None
 
     def start(self, scene, plan):
-        b = scene.tables["bonds"]
-        block = BLOCK if len(b) >= PARALLEL_MIN else max(len(b), 1)
-        colour, count = colour_blocks(b.i, b.j, len(scene.tables["particles"]), block)
-        while count < 0:  # too many colours for these blocks: smaller ones
-            block = max(1, block // 4)
-            colour, count = colour_blocks(b.i, b.j, len(scene.tables["particles"]), block)
+        p, b = scene.tables["particles"], scene.tables["bonds"]
+        n = len(b)
+        visit = np.arange(n)
+        if n < PARALLEL_MIN:
+            block, (colour, count) = max(n, 1), colour_blocks(b.i, b.j, len(p), max(n, 1))
+        else:
+            block = BLOCK
+            colour, count = colour_blocks(b.i, b.j, len(p), block)
+            if not 0 < count <= LOCAL_COLOURS:  # the table's order is not local: visit
+                mid = 0.5 * (p.position[b.i] + p.position[b.j])  # bonds in Z-order
+                codes = morton_codes(mid, mid.min(axis=0), float(np.median(b.distance_init)))
+                visit = np.argsort(codes, kind="stable")
+                colour, count = colour_blocks(b.i[visit], b.j[visit], len(p), block)
+            while count < 0:  # too many colours for these blocks: smaller ones
+                block = max(1, block // 4)
+                colour, count = colour_blocks(b.i[visit], b.j[visit], len(p), block)
         order = np.argsort(colour, kind="stable")
         start = np.searchsorted(colour[order], np.arange(count + 1))
-        self._blocks = (block, order, start, np.empty((len(colour), 2), dtype=np.int64),
-                        np.zeros(len(b), dtype=np.bool_))
+        self._blocks = (visit, block, order, start, np.empty((len(colour), 2), dtype=np.int64),
+                        np.zeros(n, dtype=np.bool_))
 
     def stop(self, scene):
         """Refresh ``bonds.length`` (a function of the positions) for whoever
@@ -85,7 +103,7 @@ class BondStep(System):
 
     def run(self, view):
         p, b = view.particles, view.bonds
-        block, order, start, status, broke = self._blocks
+        visit, block, order, start, status, broke = self._blocks
         law = self.law
         breakage = self.breakage is not None
         kernel = (maxwell_step_parallel if block < len(b.i) and numba.get_num_threads() > 1
@@ -94,8 +112,8 @@ class BondStep(System):
                b.radius, b.young, b.poisson, b.viscosity, b.length_init,
                b.sigma_max if breakage else b.radius, b.tau_max if breakage else b.radius,
                b.intact, broke, b.normal, b.force_normal, b.force_tangential, b.moment_normal,
-               b.moment_tangential, view.last_dt, law._mode, law.relax_moments, breakage, block,
-               order, start, status)
+               b.moment_tangential, view.last_dt, law._mode, law.relax_moments, breakage, visit,
+               block, order, start, status)
         if breakage and status[:, 1].any():
             now = np.flatnonzero(broke)
             b.intact[now] = False

@@ -50,16 +50,17 @@ def colour_blocks(i, j, n_particles, block):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def maxwell_block(lo, hi, position, velocity, angular_velocity, force, torque, i, j, radius,
+def maxwell_block(lo, hi, visit, position, velocity, angular_velocity, force, torque, i, j, radius,
                   young, poisson, viscosity, length_init, sigma_max, tau_max, intact, broke,
                   normal, force_normal, force_tangential, moment_normal, moment_tangential, dt,
                   mode, relax_moments, breakage):
     """Kinematics, Maxwell update, breakage check and loads of the intact bonds
-    lo <= b < hi, in order (the formulas of bond_kinematics, maxwell,
+    visit[lo:hi], in that order (the formulas of bond_kinematics, maxwell,
     breakage and apply_bond_loads, through the same per-bond functions).
     Returns (the first bond that went non-finite or -1, the number that broke)."""
     bad, broken = -1, 0
-    for b in range(lo, hi):
+    for t in range(lo, hi):
+        b = visit[t]
         if not intact[b]:
             continue
         p, q = i[b], j[b]
@@ -98,9 +99,9 @@ def maxwell_block(lo, hi, position, velocity, angular_velocity, force, torque, i
 def _maxwell_step(position, velocity, angular_velocity, force, torque, i, j, radius, young,
                   poisson, viscosity, length_init, sigma_max, tau_max, intact, broke,
                   normal, force_normal, force_tangential, moment_normal, moment_tangential,
-                  dt, mode, relax_moments, breakage, block, order, colour_start, status):
+                  dt, mode, relax_moments, breakage, visit, block, order, colour_start, status):
     """The fused bond pass (maxwell_block) over every block of ``block``
-    consecutive bonds.
+    consecutive bonds of the visiting order ``visit`` (a permutation).
 
     position, velocity, angular_velocity, force, torque : (n, 3) particle columns;
         force and torque are added into
@@ -121,10 +122,29 @@ def _maxwell_step(position, velocity, angular_velocity, force, torque, i, j, rad
         for t in numba.prange(colour_start[c], colour_start[c + 1]):
             k = order[t]
             status[k, 0], status[k, 1] = maxwell_block(
-                k * block, min((k + 1) * block, nb), position, velocity, angular_velocity,
+                k * block, min((k + 1) * block, nb), visit, position, velocity, angular_velocity,
                 force, torque, i, j, radius, young, poisson, viscosity, length_init, sigma_max,
                 tau_max, intact, broke, normal, force_normal, force_tangential, moment_normal,
                 moment_tangential, dt, mode, relax_moments, breakage)
+
+
+@numba.njit(cache=True)
+def morton_codes(points, lo, cell):
+    """Z-order (Morton) codes of points (n, 3) on a grid of ``cell`` from
+    ``lo``, 21 bits per axis: sorting by them visits space cell by cell."""
+    out = np.empty(points.shape[0], dtype=np.uint64)
+    for k in range(points.shape[0]):
+        code = np.uint64(0)
+        for d in range(3):
+            q = np.uint64(min(max(int((points[k, d] - lo[d]) / cell), 0), (1 << 21) - 1))
+            q = (q | (q << np.uint64(32))) & np.uint64(0x1F00000000FFFF)
+            q = (q | (q << np.uint64(16))) & np.uint64(0x1F0000FF0000FF)
+            q = (q | (q << np.uint64(8))) & np.uint64(0x100F00F00F00F00F)
+            q = (q | (q << np.uint64(4))) & np.uint64(0x10C30C30C30C30C3)
+            q = (q | (q << np.uint64(2))) & np.uint64(0x1249249249249249)
+            code |= q << np.uint64(d)
+        out[k] = code
+    return out
 
 
 #: the same pass, serial (small scenes: no thread start-up) and parallel

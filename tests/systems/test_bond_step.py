@@ -135,3 +135,45 @@ def test_profile_times_every_running_system():
     assert names[0] == "accumulators" and names[-1] == "Leapfrog()"
     assert names[1].startswith("BondKinematics() + BondForce(")
     assert all(t >= 0 for t in scene.timings.values()) and sum(scene.timings.values()) > 0
+
+
+def test_a_scrambled_bond_table_is_visited_in_z_order_with_the_same_physics(monkeypatch):
+    """Bonds listed in random order: the natural blocks need too many colours,
+    the pass visits them in Z-order of their midpoints instead; states (in
+    the user's order) agree with the unfused pipeline to round-off, and 1 and
+    2 threads agree bit for bit."""
+    monkeypatch.setattr(bond_step, "PARALLEL_MIN", 1)
+    monkeypatch.setattr(bond_step, "BLOCK", 8)
+
+    def scrambled():
+        p, b = block()
+        perm = np.random.default_rng(5).permutation(len(b))
+        s = Bonds.from_pairs(p, np.c_[b.i, b.j][perm], radius_ratio=0.5, young=1e8,
+                             poisson=0.3, viscosity=1e8 * 2e-6)
+        s.sigma_max = b.sigma_max[perm]
+        return p, s
+
+    p, b = scrambled()
+    scene = Scene(p, b)
+    scene.pipeline = default_pipeline(scene, law=Maxwell("exponential"))
+    plan = scene.plan(show=False)
+    step = plan.active[0]
+    step.start(scene, plan)
+    visit = step._blocks[0]
+    assert not np.array_equal(visit, np.arange(len(b)))  # Z-order, not the table's
+    assert sorted(visit) == list(range(len(b)))
+    want = run(*scrambled(), Maxwell("exponential"), fuse=False)
+    threads = numba.get_num_threads()
+    results = []
+    try:
+        for t in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(t)
+            results.append(run(*scrambled(), Maxwell("exponential"), fuse=True))
+    finally:
+        numba.set_num_threads(threads)
+    np.testing.assert_array_equal(results[0]["intact"], want["intact"])
+    assert 0 < want["intact"].sum() < want["intact"].size
+    for c in COLUMNS:
+        np.testing.assert_array_equal(results[0][c], results[1][c], err_msg=c)
+        if c != "intact":
+            assert np.abs(results[0][c] - want[c]).max() <= 1e-12 * np.abs(want[c]).max(), c
