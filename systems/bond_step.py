@@ -98,8 +98,9 @@ class BondStep(System):
         p, b = scene.tables["particles"], scene.tables["bonds"]
         live = b.intact
         i, j = b.i[live], b.j[live]
-        b.length[live] = bond_length(np.linalg.norm(p.position[j] - p.position[i], axis=1),
-                                     p.radius[i], p.radius[j], b.radius[live])
+        with np.errstate(all="ignore"):  # a run stopped by non-finite values gets nan
+            b.length[live] = bond_length(np.linalg.norm(p.position[j] - p.position[i], axis=1),
+                                         p.radius[i], p.radius[j], b.radius[live])
 
     def run(self, view):
         p, b = view.particles, view.bonds
