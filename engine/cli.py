@@ -29,6 +29,26 @@ def _scenes_of(script):
     return [v for v in namespace.values() if isinstance(v, Scene)]
 
 
+def _render(args):
+    from studies import visual
+
+    times = args.time
+    if times is not None and times != ["all"]:
+        times = [float(t) for t in times]
+    elif times is not None:
+        times = "all"
+    name = os.path.splitext(os.path.basename(args.result))[0]
+    for path in visual.render(args.result, args.out, times=times, name=name,
+                              colour=args.colour, movie=args.movie,
+                              window_size=tuple(args.size)):
+        print(path)
+    if args.vtk:
+        for path in visual.export_vtk(args.result, os.path.join(args.out, f"{name}_vtk"),
+                                      name=name).values():
+            if path:
+                print(path)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(
         prog="viscobond",
@@ -47,6 +67,21 @@ def main(argv=None):
     p.add_argument("--smoke", action="store_true", help="a small size that runs in seconds")
     p.add_argument("--threads", type=int, default=0, help="numba threads")
 
+    p = sub.add_parser("sweep", help="run a study script's build() over a parameter grid",
+                       description="Run build(**params) of STUDY for every case of the grid "
+                                   "on Dask distributed (studies.sweep); cases already in "
+                                   "--out are skipped.")
+    p.add_argument("script", metavar="STUDY.py")
+    p.add_argument("--grid", action="append", default=[], metavar="NAME=V1,V2",
+                   help="values of one parameter (Python literals, else strings); repeat "
+                        "for more; replaces that name in the script's GRID")
+    p.add_argument("--scheduler", default=None, help="scheduler address (default: a "
+                   "LocalCluster on this machine)")
+    p.add_argument("--workers", type=int, default=None, help="LocalCluster workers "
+                   "(default: the usable cores)")
+    p.add_argument("--threads", type=int, default=1, help="numba threads per case")
+    p.add_argument("--out", default="sweep", help="output folder (default: sweep)")
+
     p = sub.add_parser("run", help="run a scene script",
                        description="Run a Python script as __main__.")
     p.add_argument("script")
@@ -57,6 +92,24 @@ def main(argv=None):
                                    "run) and print the plan of every Scene it defines.")
     p.add_argument("script")
 
+    p = sub.add_parser("render", help="pictures and ParaView files of a recorded run",
+                       description="Render a recorded run (NetCDF with position, particle "
+                                   "radius and, for bonds, i and j: see "
+                                   "studies.visual.with_geometry) off-screen to numbered "
+                                   "PNGs, and optionally a movie and a VTK time series.")
+    p.add_argument("result", help="RESULT.nc")
+    p.add_argument("--time", nargs="+", default=None,
+                   help="sample times [s] (the nearest samples) or 'all' (default: the last)")
+    p.add_argument("--out", default=".", help="output folder (default: current)")
+    p.add_argument("--colour", default="normal_stress",
+                   help="bond colour: normal_stress, sigma, tau, strain, intact or a "
+                        "recorded bond variable (default: normal_stress)")
+    p.add_argument("--movie", default=None, help="also write this .gif or .mp4 in --out")
+    p.add_argument("--size", type=int, nargs=2, default=(800, 600), metavar=("W", "H"),
+                   help="picture size in pixels (default: 800 600)")
+    p.add_argument("--vtk", action="store_true",
+                   help="also write a VTK time series (.vtp + .pvd) of every sample")
+
     args = parser.parse_args(argv)
     if args.command == "demo":
         import studies
@@ -64,9 +117,19 @@ def main(argv=None):
         _study(studies.DEMO, args.out, False, 0)
     elif args.command == "study":
         _study(args.name, args.out, args.smoke, args.threads)
+    elif args.command == "sweep":
+        import importlib
+
+        result = importlib.import_module("studies.sweep").run_script(
+            args.script, args.grid, out=args.out, scheduler=args.scheduler,
+            workers=args.workers, threads=args.threads)
+        print(f"results in {os.path.abspath(args.out)}")
+        return 1 if result.errors else 0
     elif args.command == "run":
         sys.argv = [args.script]
         runpy.run_path(args.script, run_name="__main__")
+    elif args.command == "render":
+        _render(args)
     elif args.command == "plan":
         scenes = _scenes_of(args.script)
         if not scenes:

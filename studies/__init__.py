@@ -1,12 +1,14 @@
 """Ready-made studies: each builds scenes, runs them and returns one Dataset,
 writing its NetCDF and PNG files into an output folder."""
 
-from studies import ballistic, cantilever, compare_laws, compression, stability, work_precision
+from studies import (benchmark, ballistic, cantilever, compare_laws, compression, stability,
+                     stress, work_precision)
+from studies.sweep import sweep  # noqa: F401  (studies.sweep: the function)
 
 #: ``viscobond study NAME`` runs STUDIES[NAME](out=..., smoke=...).
-STUDIES = {"ballistic": ballistic.run, "cantilever": cantilever.run,
+STUDIES = {"ballistic": ballistic.run, "benchmark": benchmark.run, "cantilever": cantilever.run,
            "compare-laws": compare_laws.run, "compression": compression.run,
-           "stability": stability.run, "work-precision": work_precision.run}
+           "stability": stability.run, "stress": stress.run, "work-precision": work_precision.run}
 
 #: The study ``viscobond demo`` runs.
 DEMO = "cantilever"

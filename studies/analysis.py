@@ -1,4 +1,5 @@
-"""Post-analysis of recorded runs: momentum, kinetic and stored energy, dissipation.
+"""Post-analysis of recorded runs: momentum, kinetic and stored energy, dissipation,
+bond strain and stresses, broken fraction, fragments, reaction forces.
 
 Every function takes the ``xarray.Dataset`` a :class:`systems.Recorder` returned
 (its time-varying state: ``position``, ``velocity``, ``angular_velocity``,
@@ -293,13 +294,276 @@ def energies(ds, particles, bonds, kinetic="synchronised", relax_moments=False):
     return parts
 
 
-def intact(ds, bonds):
+def bond_strain(ds, bonds):
+    """Axial strain of every bond, (|x_j - x_i| - d_init) / L_init.
+
+    The bond length L_b is the centre distance less two constants of the
+    radii (SPEC.md), so this is (L_b - L_init) / L_init, positive in tension.
+    It is the strain of the pair's centre distance and stays defined after a
+    bond breaks (then it measures how far the two ends have separated).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Recorded ``position`` (time, particle, xyz) [m].
+    bonds : Bonds
+        ``i``, ``j`` (bond,) and ``distance_init``, ``length_init`` (bond,) [m].
+
+    Returns
+    -------
+    xarray.DataArray
+        (time, bond) [1].
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> b = SimpleNamespace(i=[0], j=[1], distance_init=[2.0], length_init=[1.0])
+    >>> ds = xr.Dataset({"position": (("time", "particle", "xyz"),
+    ...                               [[[0, 0, 0], [2.0, 0, 0]], [[0, 0, 0], [0, 2.5, 0]]])},
+    ...                 coords={"time": [0.0, 1.0]})
+    >>> bond_strain(ds, b).values.tolist()
+    [[0.0], [0.5]]
+    """
+    distance = np.linalg.norm(_axis(ds, bonds), axis=-1)
+    value = (distance - _column(bonds, "distance_init")) / _column(bonds, "length_init")
+    return _along_time(ds, value, "1", "bond axial strain", ("bond",))
+
+
+def bond_stress(ds, bonds):
+    """Stresses in every bond (SPEC.md, "Breakage"), zero in broken bonds.
+
+    With A = pi R_b^2, I = pi R_b^4 / 4, J = 2 I and n = (x_j - x_i) / |x_j - x_i|:
+    ``normal`` = F_n . n / A (tension positive), ``bending`` = |M_t| R_b / I,
+    ``sigma`` = normal + bending (what BondBreakage compares with sigma_max),
+    ``shear`` = |F_t| / A, ``torsion`` = |M_n| R_b / J and ``tau`` = shear +
+    torsion (compared with tau_max).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Recorded ``position`` (time, particle, xyz) [m], ``force_normal``,
+        ``force_tangential`` (time, bond, xyz) [N], ``moment_normal``,
+        ``moment_tangential`` (time, bond, xyz) [N m]; ``intact`` or
+        ``broken_time`` if recorded (see :func:`intact`).
+    bonds : Bonds
+        ``i``, ``j`` and ``radius`` [m] (bond,), ``broken_time`` [s] where
+        the Dataset has neither ``intact`` nor ``broken_time``.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``normal``, ``bending``, ``sigma``, ``shear``, ``torsion``, ``tau``,
+        each (time, bond) [Pa].
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> b = SimpleNamespace(i=[0], j=[1], radius=[1.0], broken_time=[np.nan])
+    >>> zero = np.zeros((1, 1, 3))
+    >>> ds = xr.Dataset({"position": (("time", "particle", "xyz"), [[[0, 0, 0], [0, 0, 3.0]]]),
+    ...                  "force_normal": (("time", "bond", "xyz"), [[[0, 0, -np.pi]]]),
+    ...                  "force_tangential": (("time", "bond", "xyz"), zero),
+    ...                  "moment_normal": (("time", "bond", "xyz"), zero),
+    ...                  "moment_tangential": (("time", "bond", "xyz"), [[[np.pi, 0, 0]]])},
+    ...                 coords={"time": [0.0]})
+    >>> s = bond_stress(ds, b)
+    >>> [round(float(s[k][0, 0]), 12) for k in ("normal", "bending", "sigma")]
+    [-1.0, 4.0, 3.0]
+    """
+    axis = _axis(ds, bonds)
+    n = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+    rb = _column(bonds, "radius")
+    area, bend = np.pi * rb**2, np.pi * rb**4 / 4.0
+    carrying = intact(ds, bonds)
+    parts = {
+        "normal": (np.einsum("tbx,tbx->tb", _values(ds, "force_normal"), n) / area,
+                   "normal stress F_n . n / A (tension positive)"),
+        "bending": (np.sqrt(_square(_values(ds, "moment_tangential"))) * rb / bend,
+                    "bending stress |M_t| R_b / I"),
+        "shear": (np.sqrt(_square(_values(ds, "force_tangential"))) / area,
+                  "shear stress |F_t| / A"),
+        "torsion": (np.sqrt(_square(_values(ds, "moment_normal"))) * rb / (2.0 * bend),
+                    "torsional stress |M_n| R_b / J"),
+    }
+    out = xr.Dataset({name: _along_time(ds, np.where(carrying, value, 0.0), "Pa", long_name,
+                                        ("bond",))
+                      for name, (value, long_name) in parts.items()})
+    out["sigma"] = out.normal + out.bending
+    out.sigma.attrs = {"units": "Pa", "long_name": "normal + bending stress (against sigma_max)"}
+    out["tau"] = out.shear + out.torsion
+    out.tau.attrs = {"units": "Pa", "long_name": "shear + torsional stress (against tau_max)"}
+    return out
+
+
+def broken_fraction(ds, bonds=None):
+    """Fraction of the bonds broken at each sample (see :func:`intact` for
+    what it reads).
+
+    Returns
+    -------
+    xarray.DataArray
+        (time,) [1].
+
+    Examples
+    --------
+    >>> ds = xr.Dataset({"broken_time": ("bond", [np.nan, 1.0, 2.0, np.nan])},
+    ...                 coords={"time": [0.0, 1.0, 2.0]})
+    >>> broken_fraction(ds).values.tolist()
+    [0.0, 0.25, 0.5]
+    """
+    carrying = intact(ds, bonds)
+    return _along_time(ds, 1.0 - carrying.mean(axis=1), "1", "fraction of bonds broken")
+
+
+def fragment_labels(ds, bonds, n_particles=None):
+    """Fragments: the connected components of the particles over the intact
+    bonds, at every sample.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        ``intact`` (time, bond) or ``broken_time`` (bond,), or neither when
+        ``bonds`` has ``broken_time`` (see :func:`intact`); its ``particle``
+        dimension gives the particle count unless ``n_particles`` does.
+    bonds : Bonds
+        ``i``, ``j`` (bond,).
+    n_particles : int, optional
+
+    Returns
+    -------
+    xarray.DataArray
+        (time, particle) int: fragment 0 is the largest, then by decreasing
+        size (ties by lowest particle index); a particle with no intact bond
+        is a fragment of its own.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> b = SimpleNamespace(i=[0, 1, 3], j=[1, 2, 4], broken_time=[np.nan, 1.0, np.nan])
+    >>> ds = xr.Dataset(coords={"time": [0.0, 1.0]})
+    >>> fragment_labels(ds, b, n_particles=5).values.tolist()
+    [[0, 0, 0, 1, 1], [0, 0, 2, 1, 1]]
+    """
+    if n_particles is None:
+        if "particle" not in ds.sizes:
+            raise ValueError("fragment_labels: the Dataset has no particle dimension; "
+                             "pass n_particles")
+        n_particles = ds.sizes["particle"]
+    i, j = _index(bonds, "i"), _index(bonds, "j")
+    carrying = intact(ds, bonds)
+    labels = np.stack([_components(n_particles, i[c], j[c]) for c in carrying])
+    return _along_time(ds, labels, "1", "fragment index (0 the largest)", ("particle",))
+
+
+def fragment_sizes(ds, bonds, n_particles=None):
+    """Particle count of every fragment (see :func:`fragment_labels`), largest
+    first, at every sample.
+
+    Returns
+    -------
+    xarray.DataArray
+        (time, fragment) int, zero past the last fragment of a sample.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> b = SimpleNamespace(i=[0, 1, 3], j=[1, 2, 4], broken_time=[np.nan, 1.0, np.nan])
+    >>> ds = xr.Dataset(coords={"time": [0.0, 1.0]})
+    >>> fragment_sizes(ds, b, n_particles=5).values.tolist()
+    [[3, 2, 0], [2, 2, 1]]
+    """
+    labels = fragment_labels(ds, bonds, n_particles).values
+    counts = [np.bincount(row) for row in labels]
+    sizes = np.zeros((len(counts), max(len(c) for c in counts)), dtype=np.int64)
+    for row, c in zip(sizes, counts):
+        row[:len(c)] = c
+    return _along_time(ds, sizes, "1", "particles in the fragment", ("fragment",))
+
+
+def reaction_force(ds, bonds, particles):
+    """Force the supports exert on a set of particles (the clamped ones, say)
+    to hold them against their bonds: minus the sum of the intact bonds'
+    forces on them. Bonds inside the set cancel. Contact forces are not
+    recorded per particle and are not included (wall forces are recorded as
+    ``wall_force``).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Recorded ``force_normal``, ``force_tangential`` (time, bond, xyz) [N],
+        the forces on particle i (particle j gets the opposite).
+    bonds : Bonds
+        ``i``, ``j`` (bond,) and what :func:`intact` needs.
+    particles : array_like of int or bool
+        The particle indices, or a (particle,) mask such as
+        ``Particles.fixed_translation``.
+
+    Returns
+    -------
+    xarray.DataArray
+        (time, xyz) [N].
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> b = SimpleNamespace(i=[0, 1], j=[1, 2], broken_time=[np.nan, np.nan])
+    >>> f = [[[1.0, 0, 0], [0, 2.0, 0]]]
+    >>> ds = xr.Dataset({"force_normal": (("time", "bond", "xyz"), f),
+    ...                  "force_tangential": (("time", "bond", "xyz"), np.zeros((1, 2, 3)))},
+    ...                 coords={"time": [0.0]})
+    >>> reaction_force(ds, b, [0]).values.tolist()   # bond 0 pulls particle 0 by +x
+    [[-1.0, -0.0, -0.0]]
+    """
+    i, j = _index(bonds, "i"), _index(bonds, "j")
+    chosen = np.asarray(particles)
+    if chosen.dtype == np.bool_:
+        chosen = np.flatnonzero(chosen)
+    on_i = np.isin(i, chosen).astype(np.float64) - np.isin(j, chosen).astype(np.float64)
+    force = _values(ds, "force_normal") + _values(ds, "force_tangential")
+    weight = on_i[None, :] * intact(ds, bonds)
+    return _along_time(ds, -np.einsum("tb,tbx->tx", weight, force), "N",
+                       "reaction force of the supports", ("xyz",))
+
+
+def _components(n, i, j):
+    """Connected-component labels of n nodes over the edges (i, j): minimum
+    label propagation with pointer jumping, then renumbered by decreasing
+    component size."""
+    labels = np.arange(n)
+    while True:
+        low = np.minimum(labels[i], labels[j])
+        new = labels.copy()
+        np.minimum.at(new, i, low)
+        np.minimum.at(new, j, low)
+        new = new[new]
+        if np.array_equal(new, labels):
+            break
+        labels = new
+    roots, inverse, counts = np.unique(labels, return_inverse=True, return_counts=True)
+    order = np.lexsort((roots, -counts))
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    return rank[inverse.reshape(-1)]
+
+
+def _axis(ds, bonds):
+    """x_j - x_i of every bond, (time, bond, xyz) [m]."""
+    x = _values(ds, "position")
+    return x[:, _index(bonds, "j")] - x[:, _index(bonds, "i")]
+
+
+def intact(ds, bonds=None):
     """Whether each bond transmitted load at each sample, (time, bond) bool:
-    the recorded ``intact`` if there is one, else from the table's
-    ``broken_time`` (a bond is broken from the state it broke on; the Recorder
-    runs after BondBreakage in the default pipeline)."""
+    the recorded ``intact`` if there is one, else from ``broken_time``, the
+    recorded one or else the table's (a bond is broken from the state it broke
+    on: the Recorder runs after BondBreakage in the default pipeline)."""
     if "intact" in ds:
         return np.asarray(ds.intact.values, dtype=bool)
+    if "broken_time" in ds:
+        bonds = ds
+    elif bonds is None or not hasattr(bonds, "broken_time"):
+        raise KeyError("studies.analysis: record 'intact' or 'broken_time', or pass the "
+                       "Bonds table")
     broken = _column(bonds, "broken_time")
     t = np.asarray(ds.time.values, dtype=np.float64)
     return ~(t[:, None] >= broken[None, :])
@@ -308,6 +572,13 @@ def intact(ds, bonds):
 def _column(table, name):
     try:
         return np.asarray(getattr(table, name), dtype=np.float64)
+    except AttributeError:
+        raise AttributeError(f"studies.analysis: the table has no column {name!r}") from None
+
+
+def _index(table, name):
+    try:
+        return np.asarray(getattr(table, name), dtype=np.int64)
     except AttributeError:
         raise AttributeError(f"studies.analysis: the table has no column {name!r}") from None
 

@@ -72,7 +72,7 @@ def test_explicit_relaxation_beyond_two_tau_stops_naming_the_bond(tmp_path):
     scene.particles.fixed_translation[1] = True
     scene.pipeline = default_pipeline(scene, recorders=[
         Recorder(every(10), "force_normal", path=tmp_path / "blowup.nc")])
-    with pytest.raises(NonFiniteError, match=r"Bond(Force|Step): bond 0 went non-finite \(particles 0-1, "
-                                             r"Maxwell.*at step \d+, t = ") as err:
+    with pytest.raises(NonFiniteError, match=r"Bond(Force|Step): bond 0 went non-finite "
+                                             r"\(particles 0-1, Maxwell.*at step \d+, t = ") as err:
         scene.run(steps=100_000, dt=3e-9)
     assert err.value.dataset.sizes["time"] > 1

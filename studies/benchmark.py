@@ -1,0 +1,621 @@
+"""Benchmark study: the bonded block of studies.peers, stepped by the full
+bond pipeline, timed against size, against plain numpy and against YADE and
+LAMMPS on the identical scene (issue 7).
+
+The scene
+---------
+``studies.peers.block(n)``: n^3 spheres on a simple-cubic lattice (R = 1e-3
+m, spacing 2e-3 m, rho = 2500 kg/m^3), bonded to their nearest neighbours
+(3 n^2 (n - 1) bonds of radius 0.5 R, E = 1e8 Pa, nu = 0.3, length="centre"
+so the stiffnesses are the peers' E A / l, ...), random velocities of 0.01
+m/s, dt = 1e-7 s, no gravity, damping or contacts. The pipeline is the
+default one with ``Maxwell(relaxation="exponential")`` at infinite viscosity
+(the elastic limit, where the peers' elastic beams are the same law) and
+breakage on with finite but unreachable strengths (sigma_max = tau_max =
+1e30 Pa), so the strength check stays in the plan: kinematics, Maxwell,
+breakage, leapfrog; the plan fuses the first three into one parallel pass
+(systems.bond_step.BondStep) and has no neighbour search.
+
+What is measured
+----------------
+Per size (10^3, 16^3, 30^3, 50^3, 70^3 = 1,014,300 bonds; smoke: 4^3, 6^3,
+8^3): the build time; the first ``run(steps=0)`` (pipeline check and the
+dt refusal check, untimed in the rates); a warm-up that loads the kernels;
+then ``REPEATS`` chunks of steps (each ~1 s and at least ``MIN_CHUNK`` steps;
+``run(..., insist=True)``) whose
+median time per step gives ``step_s`` and ``bond_updates_per_s`` = bonds /
+step_s; one more chunk with ``profile=True`` gives each running system's
+share of the step (scene.timings; what the run spends outside the
+systems, its loop and the systems' start and stop, is the :data:`LOOP`
+share; ``run_overhead_s`` is that start and stop alone, a ``run(steps=0)``);
+the tables' bytes per bond and
+per particle (every column, plus the fused pass's scratch per bond).
+
+Once per run: the scaling exponent, the least-squares slope of
+log(step_s) against log(bonds) over the sizes with 1e4 <= bonds <= 1.1e6
+(smoke: all sizes); the numpy step (studies.numpy_reference.NumpyStep) at
+30^3 (smoke: the largest size), its median time per step and its state
+after ``NUMPY_STEPS`` steps against viscobond's after the same steps (relative
+difference, max |a - b| / max |b| per quantity, positions as displacements);
+the JIT compile time (a subprocess with NUMBA_CACHE_DIR a fresh empty
+folder steps a 16^3 block, which reaches the parallel kernels: the first
+``run`` less the same run on a second scene; not in smoke) and the cached
+load time (the same with the normal cache); the resident memory of a
+subprocess that builds and steps the largest size (at least 16^3, below
+which the interpreter's own allocations show): the growth of VmRSS over
+the RSS after imports and warm-up, and the peak growth (VmHWM, reset after
+the warm-up, with and without the one-off refusal check); in full mode 30^3
+at 1 thread (numba.set_num_threads, restored after) for the parallel
+speed-up, run for ``PEER_STEPS`` steps to give the kinetic energy the peers
+are compared with; and, last (so nothing overlaps), the peers when
+installed (studies.peers.available()): YADE with 1 and 2 threads and
+LAMMPS with 1 and 2 ranks, each in its own subprocess on the same 30^3 block
+for ``PEER_STEPS`` steps, their bond updates per second and kinetic energy
+after those steps against viscobond's. The study installs nothing: YADE is
+``apt-get install yade``, LAMMPS ``pip install lammps mpich``.
+
+All of it runs at numba's current thread count (``viscobond study benchmark
+--threads N`` sets it), recorded in the attrs.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import gc
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from time import perf_counter
+
+import numba
+import numpy as np
+import xarray as xr
+
+from engine import default_pipeline
+from studies import peers
+from studies.numpy_reference import STATE, NumpyStep
+from studies.plotting import figure, save
+from systems.bond_laws import Maxwell
+
+SIZES = (10, 16, 30, 50, 70)
+SMOKE_SIZES = (4, 6, 8)
+#: the size of the numpy, one-thread and peer comparisons (full mode)
+COMPARE = 30
+#: the block the JIT probe steps: large enough for the parallel kernels
+JIT_SIZE = 16
+RELAXATION = "exponential"
+#: finite strengths no bond reaches [Pa]: the breakage check runs, nothing breaks
+STRENGTH = 1e30
+#: steps of the peers' runs and of the kinetic energies compared with them
+PEER_STEPS = 300
+#: steps of the numpy twin (each timed) and of the state compared with it
+NUMPY_STEPS = 20
+#: steps of the warm-up chunks (the first loads the kernels)
+WARM = 3
+#: (full, smoke): timed chunks per size, seconds per chunk
+REPEATS = (5, 3)
+CHUNK_S = (1.0, 0.02)
+#: fewest steps per chunk: each run() also pays the systems' start and stop
+MIN_CHUNK = 20
+#: bonds range of the scaling fit (full mode)
+FIT_BONDS = (1e4, 1.1e6)
+#: the memory targets [bytes per bond, bytes per particle] the tables are compared with
+MEMORY_LIMITS = (500, 300)
+#: (label, peer, threads or ranks)
+PEERS = (("YADE -j1", "yade", 1), ("YADE -j2", "yade", 2), ("LAMMPS 1 rank", "lammps", 1),
+         ("LAMMPS 2 ranks", "lammps", 2))
+#: the share of the run outside the systems: the loop, and the systems' start and stop
+LOOP = "engine (loop, start, stop)"
+#: quantities compared with the numpy step
+QUANTITIES = ("displacement", "velocity", "angular_velocity", "normal", *STATE)
+
+
+def law():
+    """The benchmark's bond law: Maxwell, exponential relaxation (at the scene's
+    infinite viscosity: elastic)."""
+    return Maxwell(relaxation=RELAXATION)
+
+
+def scene(n, seed=0):
+    """The block of :func:`studies.peers.block` as a viscobond Scene with the
+    full pipeline: kinematics, Maxwell (exponential relaxation, infinite
+    viscosity), breakage with strengths :data:`STRENGTH`, leapfrog."""
+    s = peers.viscobond_scene(n, seed, law=law())
+    s.bonds.sigma_max = STRENGTH
+    s.bonds.tau_max = STRENGTH
+    s.pipeline = default_pipeline(s, law=law())
+    return s
+
+
+def steps_timed(s, steps, repeats, profile=False):
+    """Wall seconds per step of ``repeats`` chunks of ``steps`` steps."""
+    out = []
+    for _ in range(repeats):
+        start = perf_counter()
+        s.run(steps=steps, dt=peers.DT, progress=False, insist=True, profile=profile)
+        out.append((perf_counter() - start) / steps)
+    return out
+
+
+def table_bytes(table):
+    """Bytes of every column of a table."""
+    return sum(getattr(table, c.name).nbytes for c in table.schema)
+
+
+def fused_pass(s):
+    """(the plan's fused system or None, the bytes of its scratch arrays)."""
+    plan = s.plan(show=False)
+    fused = [a for a in plan.active if getattr(a, "members", None)]
+    if not fused:
+        return None, 0
+    f = fused[0]
+    f.start(s, plan)
+    scratch = sum(a.nbytes for a in f._blocks if isinstance(a, np.ndarray))
+    f.stop(s)
+    return f, scratch
+
+
+def measure(n, chunk_s, repeats):
+    """Build, warm and time the n^3 block; returns a dict of the per-size results."""
+    start = perf_counter()
+    s = scene(n)
+    build = perf_counter() - start
+    start = perf_counter()
+    s.run(steps=0, dt=peers.DT, progress=False)  # pipeline and dt refusal checks
+    setup = perf_counter() - start
+    first = steps_timed(s, WARM, 1)[0] * WARM
+    warm = steps_timed(s, WARM, 1)[0]
+    chunk = max(MIN_CHUNK, int(round(chunk_s / warm)))
+    start = perf_counter()
+    s.run(steps=0, dt=peers.DT, progress=False, insist=True)
+    per_run = perf_counter() - start
+    per_step = steps_timed(s, chunk, repeats)
+    wall = steps_timed(s, chunk, 1, profile=True)[0] * chunk
+    timings = dict(s.timings)
+    timings[LOOP] = max(wall - sum(timings.values()), 0.0)
+    fused, scratch = fused_pass(s)
+    nb, npart = len(s.bonds), len(s.particles)
+    plan = s.plan(show=False)
+    return dict(n=n, bonds=nb, particles=npart, build_s=build, setup_s=setup, first_s=first,
+                chunk=chunk, per_run=per_run, per_step=per_step, step_s=float(np.median(per_step)),
+                shares={k: v / wall for k, v in timings.items()},
+                bond_bytes=(table_bytes(s.bonds) + scratch) / nb, scratch_bytes=scratch / nb,
+                particle_bytes=table_bytes(s.particles) / npart,
+                fused=repr(fused) if fused is not None else "", plan=str(plan),
+                active=[repr(a) for a in plan.active],
+                searches=[repr(r.system) for r in plan.rows
+                          if type(r.system).__name__ in ("NeighbourSearch", "ContactForce")])
+
+
+def relative(a, b):
+    """max |a - b| / max |b| (0 when both vanish)."""
+    scale = np.max(np.abs(b))
+    diff = np.max(np.abs(a - b))
+    return float(diff / scale) if scale > 0 else float(diff)
+
+
+def numpy_compare(n, steps=NUMPY_STEPS):
+    """(median seconds per numpy step, relative difference per QUANTITY of the
+    numpy twin's state against viscobond's after ``steps`` steps)."""
+    s = scene(n)
+    x0 = s.particles.position.copy()
+    twin = NumpyStep(s.particles, s.bonds, relaxation=RELAXATION, breakage=True)
+    times = []
+    for _ in range(steps):
+        start = perf_counter()
+        twin.step(peers.DT)
+        times.append(perf_counter() - start)
+    s.run(steps=steps, dt=peers.DT, progress=False)
+    p, b = s.particles, s.bonds
+    diffs = {"displacement": relative(p.position - x0, twin.position - x0)}
+    for name in ("velocity", "angular_velocity"):
+        diffs[name] = relative(getattr(p, name), getattr(twin, name))
+    for name in ("normal", *STATE):
+        diffs[name] = relative(getattr(b, name), getattr(twin, name))
+    if not np.array_equal(b.intact, twin.intact):
+        raise RuntimeError("benchmark: the numpy step broke other bonds than viscobond")
+    return float(np.median(times)), diffs
+
+
+def kinetic_energy(s):
+    p = s.particles
+    return peers.kinetic_energy(p.velocity, p.angular_velocity, p.mass[0], p.inertia[0])
+
+
+def one_thread(n, steps, repeats=3):
+    """(median seconds per step at 1 thread, kinetic energy after ``steps``
+    steps) of the n^3 block; numba's thread count is restored after."""
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        s = scene(n)
+        s.run(steps=0, dt=peers.DT, progress=False)
+        per_step = steps_timed(s, steps // repeats, repeats)
+        s.run(steps=steps - repeats * (steps // repeats), dt=peers.DT, progress=False,
+              insist=True)
+    finally:
+        numba.set_num_threads(threads)
+    return float(np.median(per_step)), kinetic_energy(s)
+
+
+# -- subprocess probes: JIT compile / load and resident memory ----------------------
+
+def _status():
+    """(VmRSS, VmHWM) of this process [bytes] (nan where /proc is missing)."""
+    values = {}
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                key, _, rest = line.partition(":")
+                if key in ("VmRSS", "VmHWM"):
+                    values[key] = 1024.0 * float(rest.split()[0])
+    except OSError:
+        pass
+    return values.get("VmRSS", math.nan), values.get("VmHWM", math.nan)
+
+
+def _release():
+    """Hand freed heap memory back to the system (glibc malloc_trim), so that
+    the RSS after the warm-up is the baseline the scene's memory grows from."""
+    try:
+        ctypes.CDLL(None).malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
+
+
+def _reset_peak():
+    """Reset VmHWM to the current RSS (Linux clear_refs 5); False if not possible."""
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+        return True
+    except OSError:
+        return False
+
+
+def probe(n=None):
+    """Run in the probe subprocess: time the first and a second ``run`` of
+    WARM steps on two fresh JIT_SIZE blocks; with ``n``, then build and step
+    the n^3 block and measure its memory. Prints one JSON line."""
+    out = {}
+    for key in ("first_s", "second_s"):
+        s = scene(JIT_SIZE)
+        start = perf_counter()
+        s.run(steps=WARM, dt=peers.DT, progress=False)
+        out[key] = perf_counter() - start
+    del s
+    if n is not None:
+        gc.collect()
+        _release()
+        out["peak_reset"] = _reset_peak()
+        base = _status()[0]
+        s = scene(n)
+        s.run(steps=WARM, dt=peers.DT, progress=False, insist=True)
+        peak = _status()[1]
+        gc.collect()
+        _release()  # what the build left freed on the heap is not the scene's
+        rss = _status()[0]
+        s.run(steps=0, dt=peers.DT, progress=False)  # now the one-off refusal check
+        out.update(bonds=len(s.bonds), particles=len(s.particles), rss_growth=rss - base,
+                   peak_growth=peak - base, peak_growth_check=_status()[1] - base)
+    print(json.dumps(out))
+
+
+def run_probe(n=None, fresh_cache=False, timeout=1800):
+    """:func:`probe` in a subprocess at this process's numba thread count,
+    with an empty numba cache when ``fresh_cache``; returns its dict."""
+    env = dict(os.environ, NUMBA_NUM_THREADS=str(numba.get_num_threads()))
+    root = str(Path(__file__).resolve().parents[1])
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+    with tempfile.TemporaryDirectory(prefix="viscobond-jit-") as cache:
+        if fresh_cache:
+            env["NUMBA_CACHE_DIR"] = cache
+        proc = subprocess.run([sys.executable, "-c",
+                               f"from studies.benchmark import probe; probe({n!r})"],
+                              capture_output=True, text=True, env=env, cwd=root,
+                              timeout=timeout)
+    if proc.returncode != 0:
+        raise RuntimeError(f"benchmark probe failed:\n{proc.stdout[-2000:]}\n"
+                           f"{proc.stderr[-3000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+# -- peers ---------------------------------------------------------------------------
+
+def run_peers(n, steps, energy, skip=None):
+    """Each of PEERS on the n^3 block for ``steps`` steps: a dict of lists
+    (status, version, rate, wall, threads, kinetic energy and its relative
+    difference to ``energy``); none is run when ``skip`` (the status given)."""
+    found = peers.available() if skip is None else {}
+    rows = {k: [] for k in ("status", "version", "rate", "wall", "threads", "energy", "diff")}
+    for label, peer, threads in PEERS:
+        result, status = None, "ok"
+        if skip is not None:
+            status = skip
+        elif not found[peer]:
+            status = "not installed"
+        else:
+            print(f"benchmark: {label} at {n}^3, {steps} steps", file=sys.stderr)
+            try:
+                result = (peers.run_yade(n, steps, threads=threads) if peer == "yade"
+                          else peers.run_lammps(n, steps, ranks=threads))
+            except (RuntimeError, subprocess.TimeoutExpired) as err:
+                status = f"failed: {str(err).strip().splitlines()[0][:200]}"
+        e = math.nan
+        if result is not None:
+            e = result.get("kinetic_energy_half", result["kinetic_energy"])
+        rows["status"].append(status)
+        rows["version"].append(str(result["version"]) if result else "")
+        rows["rate"].append(result["bond_updates_per_s"] if result else math.nan)
+        rows["wall"].append(result["wall_s"] if result else math.nan)
+        rows["threads"].append(threads)
+        rows["energy"].append(e)
+        rows["diff"].append(abs(e - energy) / energy if result else math.nan)
+    return rows
+
+
+def _load():
+    """The 1-minute load average (others' work shares the CPUs), nan where unknown."""
+    return os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+
+
+# -- the study -----------------------------------------------------------------------
+
+def run(out=".", smoke=False):
+    """The benchmark; writes benchmark.nc and benchmark.png into ``out``,
+    prints a summary table, returns the Dataset.
+
+    Variables: (size,) ``build_s``, ``setup_s`` (first run(steps=0): the
+    checks), ``first_steps_s`` (the first WARM steps: kernel load), ``chunk_steps``,
+    ``run_overhead_s``,
+    ``step_s`` (median wall time per step), ``bond_updates_per_s``,
+    ``bytes_per_bond`` (every Bonds column plus the fused pass's scratch),
+    ``scratch_bytes_per_bond``, ``bytes_per_particle``; (size, repeat)
+    ``step_s_repeats``; (size, system) ``share`` (of the profiled step's wall
+    time, summing to 1 with :data:`LOOP`); (quantity,)
+    ``numpy_relative_difference``; (peer,) ``peer_status``, ``peer_version``,
+    ``peer_bond_updates_per_s``, ``peer_wall_s``, ``peer_threads``,
+    ``peer_kinetic_energy``, ``peer_kinetic_energy_relative_difference``,
+    ``viscobond_over_peer``. Coordinates ``bonds``, ``particles`` along size.
+    attrs: threads, machine, scene and law, plan and fused system, scaling
+    exponent, numpy, one-thread, JIT and memory results, ratios.
+    """
+    os.makedirs(out, exist_ok=True)
+    clock = perf_counter()
+    load = _load()
+    mode = 1 if smoke else 0
+    sizes = SMOKE_SIZES if smoke else SIZES
+    compare = max(sizes) if smoke else COMPARE
+    threads = numba.get_num_threads()
+    rows = []
+    for n in sizes:
+        print(f"benchmark: {n}^3", file=sys.stderr)
+        rows.append(measure(n, CHUNK_S[mode], REPEATS[mode]))
+        gc.collect()
+    numpy_step, numpy_diffs = numpy_compare(compare)
+    serial, energy = one_thread(COMPARE, PEER_STEPS) if not smoke else (math.nan, math.nan)
+    jit = run_probe(None, fresh_cache=True) if not smoke else {}
+    memory_size = max(*sizes, JIT_SIZE)  # in smaller ones the interpreter's own memory shows
+    memory = run_probe(memory_size)
+    table = run_peers(COMPARE, PEER_STEPS, energy, skip="not run (smoke)" if smoke else None)
+    elapsed = perf_counter() - clock
+
+    ds = _dataset(rows, numpy_diffs, table)
+    bonds = ds.bonds.values
+    fit = (np.ones(len(bonds), bool) if smoke
+           else (bonds >= FIT_BONDS[0]) & (bonds <= FIT_BONDS[1]))
+    slope, offset = np.polyfit(np.log(bonds[fit]), np.log(ds.step_s.values[fit]), 1)
+    at = {r["n"]: r for r in rows}[compare]
+    rate = at["bonds"] / at["step_s"]
+    numpy_rate = at["bonds"] / numpy_step
+    peer_rate = dict(zip([p[0] for p in PEERS], table["rate"]))
+    yade = [peer_rate[p[0]] for p in PEERS if p[1] == "yade"]
+    yade_best = np.nanmax(yade) if not np.isnan(yade).all() else math.nan
+    nb_max, np_max = memory.get("bonds", math.nan), memory.get("particles", math.nan)
+    ds.attrs.update(
+        threads=threads, machine_cpus=os.cpu_count(),
+        machine_processor=platform.processor() or platform.machine(),
+        machine_platform=platform.platform(),
+        machine_load_average=load, machine_load_average_end=_load(),
+        python=platform.python_version(),
+        numba=numba.__version__, numpy=np.__version__, smoke=int(smoke),
+        scene="studies.peers.block: n^3 simple cubic, R 1e-3 m, spacing 2e-3 m, bond radius "
+              "0.5 R, E 1e8 Pa, nu 0.3, rho 2500, random velocities 0.01 m/s, length='centre'",
+        law=repr(law()), relaxation=RELAXATION, viscosity="inf (elastic limit)",
+        strength_pa=STRENGTH, dt_s=peers.DT, plan=rows[-1]["plan"],
+        active_systems="; ".join(rows[-1]["active"]), fused_system=rows[-1]["fused"],
+        neighbour_search_systems=len(rows[-1]["searches"]),
+        scaling_exponent=float(slope), scaling_offset=float(offset),
+        scaling_fit_bonds_min=float(bonds[fit].min()),
+        scaling_fit_bonds_max=float(bonds[fit].max()),
+        compare_size=compare, numpy_steps=NUMPY_STEPS, numpy_step_s=numpy_step,
+        numpy_bond_updates_per_s=numpy_rate,
+        numpy_max_relative_difference=max(numpy_diffs.values()),
+        viscobond_over_numpy=rate / numpy_rate,
+        one_thread_step_s=serial, parallel_speedup=serial / at["step_s"],
+        peer_steps=PEER_STEPS, viscobond_kinetic_energy=energy,
+        viscobond_over_lammps_2_ranks=rate / peer_rate["LAMMPS 2 ranks"],
+        viscobond_over_yade_best=rate / yade_best,
+        jit_size=JIT_SIZE, jit_steps=WARM,
+        jit_compile_s=jit["first_s"] - jit["second_s"] if jit else math.nan,
+        jit_cached_load_s=memory["first_s"] - memory["second_s"],
+        memory_size=memory_size, rss_growth_per_bond=memory["rss_growth"] / nb_max,
+        peak_rss_growth_per_bond=memory["peak_growth"] / nb_max,
+        peak_rss_growth_per_bond_with_check=memory["peak_growth_check"] / nb_max,
+        peak_rss_reset=int(memory["peak_reset"]),
+        rss_over_limits=memory["rss_growth"] / (MEMORY_LIMITS[0] * nb_max
+                                                + MEMORY_LIMITS[1] * np_max),
+        memory_limit_bytes_per_bond=MEMORY_LIMITS[0],
+        memory_limit_bytes_per_particle=MEMORY_LIMITS[1],
+        wall_time_s=elapsed)
+    ds["viscobond_over_peer"] = ("peer", rate / ds.peer_bond_updates_per_s.values,
+                                 {"long_name": f"viscobond's rate at {compare}^3 "
+                                               f"({threads} threads) / the peer's"})
+    ds.to_netcdf(os.path.join(out, "benchmark.nc"))
+    _plot(out, ds)
+    _summary(ds)
+    return ds
+
+
+def _dataset(rows, numpy_diffs, table):
+    systems = list(dict.fromkeys(k for r in rows for k in r["shares"]))
+    share = np.array([[r["shares"].get(k, 0.0) for k in systems] for r in rows])
+    size = ("size",)
+    var = lambda key, long_name, unit=None: (size, np.array([r[key] for r in rows]),
+                                             {"long_name": long_name,
+                                              **({"units": unit} if unit else {})})
+    ds = xr.Dataset(
+        {"build_s": var("build_s", "scene build time", "s"),
+         "setup_s": var("setup_s", "first run(steps=0): pipeline and dt refusal checks", "s"),
+         "first_steps_s": var("first_s", f"first {WARM} steps (kernel load)", "s"),
+         "chunk_steps": var("chunk", "steps per timed chunk"),
+         "run_overhead_s": var("per_run", "run(steps=0) again: plan, start and stop of the "
+                                          "systems, paid once per run() call", "s"),
+         "step_s": var("step_s", "wall time per step, median of the chunks", "s"),
+         "step_s_repeats": (("size", "repeat"), np.array([r["per_step"] for r in rows]),
+                            {"long_name": "wall time per step of each chunk", "units": "s"}),
+         "bond_updates_per_s": (size, np.array([r["bonds"] / r["step_s"] for r in rows]),
+                                {"long_name": "bonds x steps / wall time", "units": "1/s"}),
+         "bytes_per_bond": var("bond_bytes", "every Bonds column + fused scratch, per bond",
+                               "B"),
+         "scratch_bytes_per_bond": var("scratch_bytes", "fused pass scratch per bond", "B"),
+         "bytes_per_particle": var("particle_bytes", "every Particles column, per particle",
+                                   "B"),
+         "share": (("size", "system"), share,
+                   {"long_name": "share of the profiled step's wall time"}),
+         "numpy_relative_difference": (("quantity",), [numpy_diffs[q] for q in QUANTITIES],
+                                       {"long_name": f"max |viscobond - numpy| / max |numpy| "
+                                                     f"after {NUMPY_STEPS} steps"}),
+         "peer_status": (("peer",), np.array(table["status"], dtype=object)),
+         "peer_version": (("peer",), np.array(table["version"], dtype=object)),
+         "peer_bond_updates_per_s": (("peer",), np.array(table["rate"], float),
+                                     {"units": "1/s"}),
+         "peer_wall_s": (("peer",), np.array(table["wall"], float),
+                         {"long_name": f"median chunk time scaled to {PEER_STEPS} steps",
+                          "units": "s"}),
+         "peer_threads": (("peer",), np.array(table["threads"], np.int64),
+                          {"long_name": "threads (YADE) or MPI ranks (LAMMPS)"}),
+         "peer_kinetic_energy": (("peer",), np.array(table["energy"], float),
+                                 {"long_name": f"kinetic energy after {PEER_STEPS} steps "
+                                               "(half-step velocities)", "units": "J"}),
+         "peer_kinetic_energy_relative_difference": (
+             ("peer",), np.array(table["diff"], float),
+             {"long_name": "|peer - viscobond| / viscobond"})},
+        coords={"size": ("size", [r["n"] for r in rows], {"long_name": "spheres per edge"}),
+                "bonds": ("size", [r["bonds"] for r in rows]),
+                "particles": ("size", [r["particles"] for r in rows]),
+                "repeat": np.arange(len(rows[0]["per_step"])),
+                "system": systems, "quantity": list(QUANTITIES),
+                "peer": np.array([p[0] for p in PEERS], dtype=object)})
+    return ds
+
+
+def _short(system):
+    """'BondKinematics() + BondForce(...)' -> 'BondKinematics + BondForce'."""
+    return " + ".join(part.split("(")[0] for part in system.split(" + "))
+
+
+def _summary(ds):
+    a = ds.attrs
+    print(f"benchmark: {a['law']} at eta = inf, breakage on (strengths {a['strength_pa']:g} "
+          f"Pa), dt {a['dt_s']:g} s, {a['threads']} threads, {a['machine_cpus']} CPUs; "
+          f"{a['wall_time_s']:.0f} s; load average {a['machine_load_average']:.1f} at the start, "
+          f"{a['machine_load_average_end']:.1f} at the end")
+    systems = list(ds.system.values)
+    heads = [_short(s).replace("BondKinematics + BondForce + BondBreakage", "bond pass")
+             .replace(LOOP, "engine")
+             for s in systems]
+    print(f"  {'n^3':>4}{'bonds':>10}{'particles':>10}{'build s':>9}{'setup s':>9}"
+          f"{'run(0) s':>9}{'step ms':>10}{'bond upd/s':>12}{'B/bond':>8}{'B/part':>8}  "
+          + "".join(f"{h[:12]:>13}" for h in heads))
+    for k in range(ds.sizes["size"]):
+        d = ds.isel(size=k)
+        print(f"  {int(d['size']):>4}{int(d.bonds):>10}{int(d.particles):>10}"
+              f"{float(d.build_s):9.2f}{float(d.setup_s):9.2f}{float(d.run_overhead_s):9.3f}"
+              f"{1e3 * float(d.step_s):10.3f}"
+              f"{float(d.bond_updates_per_s):12.3g}{float(d.bytes_per_bond):8.1f}"
+              f"{float(d.bytes_per_particle):8.1f}  "
+              + "".join(f"{float(v):13.1%}" for v in d.share.values))
+    print(f"  plan: {a['active_systems']}; neighbour search / contact systems: "
+          f"{a['neighbour_search_systems']}")
+    print(f"  scaling exponent (time per step ~ bonds^p, {a['scaling_fit_bonds_min']:.3g} to "
+          f"{a['scaling_fit_bonds_max']:.3g} bonds): p = {a['scaling_exponent']:.3f}")
+    n = a["compare_size"]
+    print(f"  numpy step at {n}^3: {1e3 * a['numpy_step_s']:.2f} ms "
+          f"({a['numpy_bond_updates_per_s']:.3g} bond upd/s); viscobond / numpy = "
+          f"{a['viscobond_over_numpy']:.1f}; states after {a['numpy_steps']} steps agree to "
+          f"{a['numpy_max_relative_difference']:.2g} (relative)")
+    print(f"  JIT: compile {a['jit_compile_s']:.1f} s (fresh cache), cached load "
+          f"{a['jit_cached_load_s']:.2f} s ({a['jit_size']}^3, first {a['jit_steps']} steps)")
+    print(f"  memory at {a['memory_size']}^3 (subprocess): RSS growth "
+          f"{a['rss_growth_per_bond']:.0f} B/bond (all state; "
+          f"{a['rss_over_limits']:.0%} of {a['memory_limit_bytes_per_bond']} B/bond + "
+          f"{a['memory_limit_bytes_per_particle']} B/particle), peak "
+          f"{a['peak_rss_growth_per_bond']:.0f} B/bond, with the refusal check "
+          f"{a['peak_rss_growth_per_bond_with_check']:.0f} B/bond")
+    if not a["smoke"]:
+        print(f"  1 thread at {n}^3: {1e3 * a['one_thread_step_s']:.2f} ms/step; parallel "
+              f"speed-up x{a['parallel_speedup']:.2f} at {a['threads']} threads")
+        print(f"  peers at {n}^3, {a['peer_steps']} steps (viscobond kinetic energy "
+              f"{a['viscobond_kinetic_energy']:.6g} J):")
+        print(f"    {'peer':<16}{'bond upd/s':>12}{'viscobond / peer':>18}{'KE rel diff':>13}"
+              f"  status")
+        for k in range(ds.sizes["peer"]):
+            d = ds.isel(peer=k)
+            print(f"    {str(d.peer.values):<16}{float(d.peer_bond_updates_per_s):12.3g}"
+                  f"{float(d.viscobond_over_peer):18.2f}"
+                  f"{float(d.peer_kinetic_energy_relative_difference):13.2g}  "
+                  f"{d.peer_status.values} {d.peer_version.values}")
+    print(f"  ratios at {n}^3 ({a['threads']} threads): viscobond / LAMMPS 2 ranks = "
+          f"{a['viscobond_over_lammps_2_ranks']:.2f}, / YADE best = "
+          f"{a['viscobond_over_yade_best']:.2f}, / numpy = {a['viscobond_over_numpy']:.1f}")
+
+
+def _plot(out, ds):
+    fig, axes = figure(nrows=1, ncols=3, figsize=(16, 4.8))
+    a = ds.attrs
+    bonds = ds.bonds.values
+    n = a["compare_size"]
+    at = int(ds.bonds.sel(size=n))
+    ax = axes[0]
+    ax.loglog(bonds, ds.bond_updates_per_s, "o-", color="tab:blue",
+              label=f"viscobond, {a['threads']} threads")
+    ax.loglog([at], [a["numpy_bond_updates_per_s"]], "s", color="tab:gray",
+              label="numpy (vectorised)")
+    if math.isfinite(a["one_thread_step_s"]):
+        ax.loglog([at], [at / a["one_thread_step_s"]], "o", mfc="none", color="tab:blue",
+                  label="viscobond, 1 thread")
+    for k, marker in zip(range(ds.sizes["peer"]), ("v", "^", "<", ">")):
+        rate = float(ds.peer_bond_updates_per_s[k])
+        if math.isfinite(rate):
+            ax.loglog([at], [rate], marker, label=str(ds.peer.values[k]))
+    ax.set(xlabel="bonds", ylabel="bond updates per second",
+           title=f"Rate (peers and numpy at {n}$^3$)")
+    ax.legend(fontsize=7)
+    ax = axes[1]
+    ax.loglog(bonds, ds.step_s, "o", color="tab:blue", label="viscobond (median)")
+    lo, hi = a["scaling_fit_bonds_min"], a["scaling_fit_bonds_max"]
+    x = np.geomspace(lo, hi, 20)
+    ax.loglog(x, np.exp(a["scaling_offset"]) * x ** a["scaling_exponent"], "k--",
+              label=f"fit: slope {a['scaling_exponent']:.3f}")
+    ax.set(xlabel="bonds", ylabel="wall time per step [s]", title="Time per step")
+    ax.legend(fontsize=8)
+    ax = axes[2]
+    bottom = np.zeros(ds.sizes["size"])
+    labels = [f"{int(s)}$^3$" for s in ds["size"].values]
+    for system in ds.system.values:
+        v = ds.share.sel(system=system).values
+        ax.bar(labels, v, bottom=bottom, label=_short(str(system)))
+        bottom += v
+    ax.set(ylabel="share of the step", ylim=(0, 1.05),
+           title=f"Where the step goes (neighbour search systems: "
+                 f"{a['neighbour_search_systems']})")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)
+    fig.suptitle(f"Bonded block: {a['law']}, eta = inf, breakage on; dt {a['dt_s']:g} s; "
+                 f"{a['machine_cpus']} CPUs", fontsize=10)
+    save(fig, out, "benchmark.png")

@@ -1,0 +1,122 @@
+"""The benchmark study (studies/benchmark.py), its smoke run through
+``viscobond study benchmark``: structure and physics only (the plan, the
+numpy twin's agreement, the shares, the memory of the tables), never speed:
+timings are what the study measures, not what a test asserts.
+"""
+
+import numba
+import numpy as np
+import pytest
+import xarray as xr
+
+import studies
+from conftest import run_study_cli
+from studies import benchmark
+from studies.numpy_reference import STATE, NumpyStep, stresses
+
+#: the numpy twin follows viscobond to round-off
+AGREE = 1e-12
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    """One smoke run through the command line; (folder, returned Dataset, stdout)."""
+    out = tmp_path_factory.mktemp("benchmark")
+    ds, printed = run_study_cli("benchmark", out)
+    return out, ds, printed
+
+
+def test_registered():
+    assert studies.STUDIES["benchmark"] is benchmark.run
+
+
+def test_smoke_writes_netcdf_and_png(smoke):
+    out, ds, printed = smoke
+    png = out / "benchmark.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    with xr.open_dataset(out / "benchmark.nc") as nc:
+        n = nc["size"].values
+        np.testing.assert_array_equal(n, benchmark.SMOKE_SIZES)
+        np.testing.assert_array_equal(nc.bonds.values, 3 * n**2 * (n - 1))
+        np.testing.assert_array_equal(nc.particles.values, n**3)
+        assert nc.share.dims == ("size", "system")
+        assert nc.step_s_repeats.dims == ("size", "repeat")
+        for name in ("step_s", "bond_updates_per_s", "build_s", "setup_s"):
+            assert nc[name].dims == ("size",) and np.all(np.isfinite(nc[name]) & (nc[name] > 0))
+        np.testing.assert_allclose(nc.bond_updates_per_s, nc.bonds / nc.step_s, rtol=1e-12)
+        assert list(nc.peer.values) == [p[0] for p in benchmark.PEERS]
+        assert all(s == "not run (smoke)" for s in nc.peer_status.values)
+        np.testing.assert_array_equal(nc.numpy_relative_difference.values,
+                                      ds.numpy_relative_difference.values)
+        assert nc.attrs["threads"] == numba.get_num_threads()
+        assert nc.attrs["relaxation"] == "exponential"
+        assert "exponential" in nc.attrs["law"] and nc.attrs["strength_pa"] == 1e30
+        assert nc.attrs["machine_cpus"] >= 1
+        assert np.isfinite(nc.attrs["scaling_exponent"])
+        assert np.isfinite(nc.attrs["jit_cached_load_s"])
+    assert "benchmark:" in printed and "scaling exponent" in printed and "numpy" in printed
+
+
+def test_numpy_step_agrees_with_viscobond(smoke):
+    """The plain numpy step's state after the same steps as viscobond's, at
+    the largest smoke size, to round-off; the study's comparison runs both."""
+    _, ds, _ = smoke
+    diff = ds.numpy_relative_difference
+    assert set(diff.quantity.values) == {"displacement", "velocity", "angular_velocity",
+                                         "normal", *STATE}
+    assert float(diff.max()) <= AGREE, diff.to_series().to_dict()
+    assert ds.attrs["compare_size"] == max(benchmark.SMOKE_SIZES)
+
+
+def test_plan_is_fused_and_has_no_neighbour_search(smoke):
+    """The shares of each size sum to 1 (the engine loop included); the
+    fused bond pass and the leapfrog run, and no neighbour search or contact."""
+    _, ds, _ = smoke
+    np.testing.assert_allclose(ds.share.sum("system"), 1.0, rtol=1e-9)
+    assert np.all(ds.share.values >= 0)
+    systems = [str(s) for s in ds.system.values]
+    assert not any("Neighbour" in s or "Contact" in s for s in systems)
+    assert ds.attrs["neighbour_search_systems"] == 0
+    fused = ds.attrs["fused_system"]
+    assert fused.startswith("BondKinematics() + BondForce(Maxwell(relaxation='exponential'")
+    assert "BondBreakage" in fused and fused in systems
+    assert "Leapfrog()" in systems and benchmark.LOOP in systems
+    assert ds.share.sel(system=fused).min() > 0
+
+
+def test_memory_of_the_tables_is_within_the_limits(smoke):
+    """Every column of the tables plus the fused pass's scratch: at most 500
+    bytes per bond and 300 per particle; the subprocess's resident memory
+    was measured."""
+    _, ds, _ = smoke
+    assert np.all(ds.bytes_per_bond <= benchmark.MEMORY_LIMITS[0])
+    assert np.all(ds.bytes_per_particle <= benchmark.MEMORY_LIMITS[1])
+    assert np.all(ds.scratch_bytes_per_bond < ds.bytes_per_bond)
+    a = ds.attrs
+    assert a["rss_growth_per_bond"] > 0 and a["peak_rss_growth_per_bond"] > 0
+
+
+def test_numpy_step_breaks_the_same_bonds():
+    """With strengths the bonds reach, the numpy step breaks the same bonds at
+    the same steps as viscobond's fused pass and follows its state."""
+    steps, dt = 30, 1e-7
+    scene = benchmark.scene(4, seed=2)
+    scene.particles.velocity = 100 * scene.particles.velocity  # 1 m/s
+    probe = NumpyStep(scene.particles, scene.bonds, relaxation="exponential", breakage=False)
+    probe.run(steps, dt)
+    sigma, tau = stresses(
+        tuple(getattr(probe, s) for s in STATE), probe.normal, probe.bond_radius)
+    scene.bonds.sigma_max = np.median(np.abs(sigma))
+    scene.bonds.tau_max = np.median(tau)
+    twin = NumpyStep(scene.particles, scene.bonds, relaxation="exponential")
+    scene.run(steps=steps, dt=dt, progress=False)
+    twin.run(steps, dt)
+    broken = ~scene.bonds.intact
+    assert 0 < broken.sum() < len(broken)
+    np.testing.assert_array_equal(twin.intact, scene.bonds.intact)
+    np.testing.assert_allclose(twin.broken_time[broken], scene.bonds.broken_time[broken],
+                               rtol=1e-12)
+    p = scene.particles
+    for got, want in ((p.velocity, twin.velocity), (p.angular_velocity, twin.angular_velocity),
+                      (scene.bonds.force_normal, twin.force_normal)):
+        assert benchmark.relative(got, want) <= AGREE

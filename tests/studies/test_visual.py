@@ -1,0 +1,143 @@
+"""Off-screen pictures and the VTK time series of recorded runs."""
+
+import numpy as np
+import pytest
+import pyvista as pv
+import xarray as xr
+from scipy import ndimage
+
+from engine.cli import main
+from studies import visual
+
+CENTRES = np.array([[0.0, 0.0, 0.0], [3.0, 1.0, 0.0], [-2.0, 2.5, 0.5]])
+RADII = np.array([0.5, 0.8, 0.6])
+
+
+def recorded(times=(0.0, 1.0, 2.0)):
+    """A small recorded run written by hand: four particles drifting along x,
+    three bonds with known forces, bond 2 breaking at t = 1."""
+    nt = len(times)
+    x0 = np.array([[0.0, 0, 0], [2.0, 0, 0], [4.0, 0, 0], [2.0, 2.0, 0]])
+    drift = np.asarray(times)[:, None, None] * np.array([0.5, 0.0, 0.0])
+    rng = np.random.default_rng(1)
+    force = rng.normal(size=(nt, 3, 3))
+    broken_time = np.array([np.nan, np.nan, 1.0])
+    ds = xr.Dataset(
+        {"position": (("time", "particle", "xyz"), x0 + drift, {"units": "m"}),
+         "velocity": (("time", "particle", "xyz"), np.broadcast_to([0.5, 0, 0], (nt, 4, 3))),
+         "force_normal": (("time", "bond", "xyz"), force, {"units": "N"}),
+         "force_tangential": (("time", "bond", "xyz"), 0.1 * force),
+         "moment_normal": (("time", "bond", "xyz"), np.zeros((nt, 3, 3))),
+         "moment_tangential": (("time", "bond", "xyz"), 0.01 * force),
+         "intact": (("time", "bond"), ~(np.asarray(times)[:, None] >= broken_time)),
+         "broken_time": ("bond", broken_time)},
+        coords={"time": ("time", np.asarray(times, float), {"units": "s"}),
+                "step": ("time", np.arange(nt))})
+    particles = type("P", (), {"radius": np.array([1.0, 1.0, 1.0, 0.7])})
+    bonds = type("B", (), {"i": np.array([0, 1, 1]), "j": np.array([1, 2, 3]),
+                           "radius": np.array([0.5, 0.4, 0.3]),
+                           "distance_init": np.array([2.0, 2.0, 2.0]),
+                           "length_init": np.array([0.27, 0.27, 0.58])})
+    return visual.with_geometry(ds, particles, bonds), bonds
+
+
+def test_rendered_spheres_sit_at_their_projected_centres_with_their_radii():
+    ds = xr.Dataset({"position": (("time", "particle", "xyz"), CENTRES[None])},
+                    coords={"time": [0.0]})
+    ds = visual.with_geometry(ds, type("P", (), {"radius": RADII}))
+    size = (400, 300)
+    camera = [(0.5, 1.0, 12.0), (0.5, 1.0, 0.0), (0.0, 1.0, 0.0)]
+    plotter = visual.scene_plotter(ds, 0, colour=None, window_size=size, camera=camera,
+                                   particle_colour="black", particle_opacity=1.0)
+    image = plotter.screenshot(return_img=True)
+    cam = plotter.camera
+    m = cam.GetCompositeProjectionTransformMatrix(size[0] / size[1], -1, 1)
+    matrix = np.array([[m.GetElement(r, c) for c in range(4)] for r in range(4)])
+    plotter.close()
+
+    def pixel(points):
+        h = np.c_[points, np.ones(len(points))] @ matrix.T
+        ndc = h[:, :2] / h[:, 3:]
+        return np.c_[(ndc[:, 0] + 1) / 2 * size[0], (1 - ndc[:, 1]) / 2 * size[1]]
+
+    blobs, count = ndimage.label(image.mean(axis=-1) < 128)
+    areas = ndimage.sum(np.ones_like(blobs), blobs, range(1, count + 1))
+    spheres = [k + 1 for k in np.flatnonzero(areas > 300)]  # not the caption's letters
+    assert len(spheres) == 3
+    found = np.array(ndimage.center_of_mass(np.ones_like(blobs), blobs, spheres))[:, ::-1]
+    expected = pixel(CENTRES) - 0.5  # pixel k covers [k, k + 1)
+    for centre, area in zip(expected, areas[np.array(spheres) - 1]):
+        k = np.argmin(np.linalg.norm(found - centre, axis=1))
+        assert np.linalg.norm(found[k] - centre) < 1.5
+    # true radii: the disc of each sphere has the projected radius (the silhouette
+    # of a sphere seen in perspective is a hair larger than its equator)
+    right = np.array([1.0, 0.0, 0.0])
+    radius_px = np.linalg.norm(pixel(CENTRES + RADII[:, None] * right) - pixel(CENTRES), axis=1)
+    order = [np.argmin(np.linalg.norm(found - c, axis=1)) for c in expected]
+    disc = np.sqrt(areas[np.array(spheres)[order] - 1] / np.pi)
+    np.testing.assert_allclose(disc, radius_px, rtol=0.05)
+
+
+def test_vtk_time_series_reopens_with_the_recorded_values(tmp_path):
+    ds, _ = recorded()
+    ds.to_netcdf(tmp_path / "run.nc")
+    paths = visual.export_vtk(tmp_path / "run.nc", tmp_path / "vtk", name="run")
+    for kind, cells in (("particles", 0), ("bonds", 3)):
+        reader = pv.get_reader(paths[kind])
+        np.testing.assert_allclose(reader.time_values, ds.time.values)
+        for k, t in enumerate(ds.time.values):
+            reader.set_active_time_value(t)
+            mesh = reader.read()[0]
+            assert mesh.n_points == 4 and mesh.n_lines == cells
+            np.testing.assert_allclose(mesh.points, ds.position.values[k])
+            if kind == "particles":
+                np.testing.assert_allclose(mesh.point_data["radius"], ds.radius.values)
+                np.testing.assert_allclose(mesh.point_data["velocity"], ds.velocity.values[k])
+            else:
+                np.testing.assert_array_equal(mesh.lines.reshape(-1, 3)[:, 1:],
+                                              np.c_[ds.i.values, ds.j.values])
+                np.testing.assert_allclose(mesh.cell_data["force_normal"],
+                                           ds.force_normal.values[k])
+                np.testing.assert_array_equal(mesh.cell_data["intact"], ds.intact.values[k])
+                assert {"strain", "normal_stress", "sigma", "tau"} <= set(mesh.cell_data)
+
+
+def test_bond_mesh_stresses_match_the_analysis_helpers():
+    from studies import analysis
+
+    ds, bonds = recorded()
+    mesh = visual.bond_mesh(ds, 1)  # the constants from the Dataset
+    stress = analysis.bond_stress(ds, bonds)
+    np.testing.assert_allclose(mesh.cell_data["normal_stress"], stress.normal.values[1])
+    np.testing.assert_allclose(mesh.cell_data["sigma"], stress.sigma.values[1])
+    assert mesh.cell_data["normal_stress"][2] == 0.0  # bond 2 broke at t = 1
+    np.testing.assert_allclose(mesh.cell_data["strain"],
+                               analysis.bond_strain(ds, bonds).values[1])
+
+
+def test_render_cli_writes_frames_and_a_gif(tmp_path, capsys):
+    import imageio.v3 as iio
+
+    ds, _ = recorded()
+    ds.to_netcdf(tmp_path / "run.nc")
+    assert main(["render", str(tmp_path / "run.nc"), "--time", "all", "--out",
+                 str(tmp_path / "out"), "--colour", "sigma", "--movie", "run.gif",
+                 "--size", "320", "240"]) == 0
+    printed = capsys.readouterr().out.split()
+    assert [p.rsplit("/", 1)[-1] for p in printed] == [
+        "run_0000.png", "run_0001.png", "run_0002.png", "run.gif"]
+    frames = iio.imread(tmp_path / "out" / "run.gif")
+    assert frames.shape[0] == 3
+    image = iio.imread(tmp_path / "out" / "run_0001.png")
+    assert image.shape[:2] == (240, 320)
+    assert (image[..., :3] < 250).any(axis=-1).mean() > 0.02  # something drawn
+
+
+def test_missing_geometry_is_named():
+    ds = xr.Dataset({"position": (("time", "particle", "xyz"), CENTRES[None])},
+                    coords={"time": [0.0]})
+    with pytest.raises(KeyError, match="particles.radius"):
+        visual.geometry(ds)
+    ds = recorded()[0].drop_vars(["length_init", "distance_init"])
+    with pytest.raises(KeyError, match="cannot colour by 'strain'"):
+        visual.render(ds, colour="strain")
