@@ -528,7 +528,7 @@ def _summary(ds):
           f"{a['machine_load_average_end']:.1f} at the end")
     systems = list(ds.system.values)
     heads = [_short(s).replace("BondKinematics + BondForce + BondBreakage", "bond pass")
-             .replace(LOOP, "engine")
+             .strip()
              for s in systems]
     print(f"  {'n^3':>4}{'bonds':>10}{'particles':>10}{'build s':>9}{'setup s':>9}"
           f"{'run(0) s':>9}{'step ms':>10}{'bond upd/s':>12}{'B/bond':>8}{'B/part':>8}  "

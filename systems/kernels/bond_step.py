@@ -11,7 +11,7 @@ from systems.kernels.bond_force import loads
 from systems.kernels.bond_kinematics import motion
 from systems.kernels.bond_laws.common import finite
 from systems.kernels.bond_laws.maxwell import maxwell_bond
-from systems.kernels.vector import matrix, put, rotated, row, split, sub
+from systems.kernels.vector import matrix, put, renamed, rotated, row, split, sub
 
 #: most colours a colouring may use (one bit each of an int64 mask)
 MAX_COLOURS = 63
@@ -149,4 +149,5 @@ def morton_codes(points, lo, cell):
 
 #: the same pass, serial (small scenes: no thread start-up) and parallel
 maxwell_step = numba.njit(cache=True, error_model="numpy")(_maxwell_step)
-maxwell_step_parallel = numba.njit(cache=True, error_model="numpy", parallel=True)(_maxwell_step)
+maxwell_step_parallel = numba.njit(cache=True, error_model="numpy", parallel=True)(
+    renamed(_maxwell_step, "maxwell_step_parallel"))

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from systems.kernels.vector import renamed
+
 
 def _kick_drift(position, velocity, angular_velocity, force, torque, mass, inertia,
                 fixed_translation, fixed_rotation, kick, dt):
@@ -39,7 +41,8 @@ def _kick_drift(position, velocity, angular_velocity, force, torque, mass, inert
 
 #: serial (small scenes) and parallel builds of the same step
 kick_drift = numba.njit(cache=True)(_kick_drift)
-kick_drift_parallel = numba.njit(cache=True, parallel=True)(_kick_drift)
+kick_drift_parallel = numba.njit(cache=True, parallel=True)(renamed(_kick_drift,
+                                                                   "kick_drift_parallel"))
 
 
 @numba.njit(cache=True)

@@ -1,6 +1,7 @@
 """Small 3-vector helpers inlined into the kernels."""
 
 import math
+import types
 
 import numba
 
@@ -125,3 +126,14 @@ def split(v, n, normal_part):
     if normal_part:
         return scale(s, n)
     return axpy(v, -s, n)
+
+
+def renamed(func, name):
+    """A copy of the Python function ``func`` called ``name``: to compile one
+    source twice (serial and parallel) with cache=True, since numba's cache
+    file is named after the function, not after its compile options."""
+    copy = types.FunctionType(func.__code__, func.__globals__, name, func.__defaults__,
+                              func.__closure__)
+    copy.__qualname__ = name
+    copy.__doc__ = func.__doc__
+    return copy
