@@ -118,8 +118,8 @@ L_K <= K eps X mu a theta / dt, and the turned displacement is at most
 eps (K^2 / 2) (X / d) theta a; a random walk gives ~ eps K^(3/2) (X / d)
 theta a instead. So ``transverse_bound`` = bound + ROUNDINGS eps (K^2 / 2)
 (X / d) theta and ``transverse_estimate`` = estimate + eps K^(3/2) (X / d)
-theta (the rigid rotation dominates beyond ~1e5 steps; in the 1e7-step run
-it is ~1e-7 of the amplitude).
+theta (the rigid rotation dominates beyond ~1e5 steps; after 1e7 steps it
+is ~5e-8 of the amplitude).
 
 Viscosity (eta sweep, the base pair, Maxwell): exponential relaxation over
 tau / dt = 1e-300 ... 1e12 and inf, explicit over 0.6 (a = 1 - z < 0: a
@@ -146,8 +146,9 @@ sqrt(E) / r and W must be constant to round-off.
 The long run
 ------------
 The base elastic pair over 1e7 steps in the full study (one Scene.run
-call, 1000 samples); on this project's machine that took 429 s (43 us per
-step, two cores shared with other work), 980 s under heavy sharing.
+call, 1000 samples); on this project's machine that took 234 s (23 us per
+step, one numba thread), and 430-1000 s while other work shared its two
+cores.
 Reported: the error against the exact discrete solution over time
 (and its growth exponent over the last two decades: 1/2 for a random walk,
 1 for a phase drift), the wall time, and the energy. Leapfrog on the
