@@ -20,6 +20,10 @@ class Bonds(Table):
 
     The kinematic work columns (``length``, ``frame_rotation`` and the four
     ``increment_*``) are written every step by :class:`systems.BondKinematics`.
+    Columns only some pipelines use (those work columns but ``length``, the
+    Kelvin-Voigt and Burgers state and moduli) are lazy: they take memory
+    only once something reads or writes them (the fused Maxwell pass never
+    does).
 
     Examples
     --------
@@ -48,33 +52,34 @@ class Bonds(Table):
         Column("length_init", unit="m", doc="bond length at creation", check="positive"),
         Column("distance_init", unit="m", doc="centre distance at creation", check="positive"),
         Column("kelvin_young", unit="Pa", default=np.inf, check="positive_or_inf",
-               doc="Young modulus of the Kelvin arm (Burgers)"),
+               doc="Young modulus of the Kelvin arm (Burgers)", lazy=True),
         Column("kelvin_viscosity", unit="Pa s", default=np.inf, check="positive_or_inf",
-               doc="viscosity of the Kelvin arm (Burgers)"),
+               doc="viscosity of the Kelvin arm (Burgers)", lazy=True),
         Column("force_normal", unit="N", doc="normal force on particle i", **_VEC),
         Column("force_tangential", unit="N", doc="tangential force on particle i", **_VEC),
         Column("moment_normal", unit="N m", doc="torsional moment on particle i", **_VEC),
         Column("moment_tangential", unit="N m", doc="bending moment on particle i", **_VEC),
         Column("spring_tangential", unit="N", doc="elastic part of the tangential force "
-               "(Kelvin-Voigt)", **_VEC),
+               "(Kelvin-Voigt)", **_VEC, lazy=True),
         Column("kelvin_normal", unit="m", doc="normal deformation of the Kelvin arm (Burgers)",
-               **_VEC),
+               **_VEC, lazy=True),
         Column("kelvin_tangential", unit="m",
-               doc="tangential deformation of the Kelvin arm (Burgers)", **_VEC),
+               doc="tangential deformation of the Kelvin arm (Burgers)", **_VEC, lazy=True),
         Column("intact", dtype=np.bool_, default=True, doc="bond transmits load"),
         Column("broken_time", unit="s", default=np.nan, doc="time the bond broke"),
         Column("normal", shape=(3,), check="finite",
                doc="unit vector from particle i to j at the last kinematics update"),
         Column("length", unit="m", doc="current bond length L_b"),
-        Column("frame_rotation", shape=(3, 3), doc="rotation T of the bond frame over the step"),
+        Column("frame_rotation", shape=(3, 3), lazy=True,
+               doc="rotation T of the bond frame over the step"),
         Column("increment_normal", shape=(3,), unit="m",
-               doc="normal displacement increment of the step"),
+               doc="normal displacement increment of the step", lazy=True),
         Column("increment_tangential", shape=(3,), unit="m",
-               doc="tangential displacement increment of the step"),
+               doc="tangential displacement increment of the step", lazy=True),
         Column("increment_twist", shape=(3,), unit="rad",
-               doc="torsional rotation increment of the step"),
+               doc="torsional rotation increment of the step", lazy=True),
         Column("increment_bend", shape=(3,), unit="rad",
-               doc="bending rotation increment of the step"),
+               doc="bending rotation increment of the step", lazy=True),
     )
 
     # -- constructors --------------------------------------------------------
@@ -176,10 +181,13 @@ class Bonds(Table):
             raise TableError(f"Bonds.length_init: pair ({i[b]}, {j[b]}) would have bond length "
                              f"{length_init[b]} <= 0 (the spheres overlap too much for a "
                              f"bond of radius {rb[b]}; try length='centre')")
+        kelvin = {name: v for name, v in (("kelvin_young", kelvin_young),
+                                          ("kelvin_viscosity", kelvin_viscosity))
+                  if np.any(np.asarray(v) != np.inf)}  # else the lazy default: no memory
         return self.add(i=i, j=j, radius=rb, young=young, poisson=poisson,
                         viscosity=viscosity, sigma_max=sigma_max, tau_max=tau_max,
-                        kelvin_young=kelvin_young, kelvin_viscosity=kelvin_viscosity,
-                        length_init=length_init, distance_init=d, normal=rc / d[:, None])
+                        length_init=length_init, distance_init=d, normal=rc / d[:, None],
+                        **kelvin)
 
 
 def bond_length(distance, r1, r2, rb):

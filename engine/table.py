@@ -68,6 +68,11 @@ class Column:
         A key of :data:`CHECKS` every added value must satisfy.
     accumulator : bool
         Zeroed by the engine at the start of every step; systems add into it.
+    lazy : bool
+        No memory until first used: a column only some laws or systems need
+        (a Burgers law's Kelvin arm, the unfused kinematics' work columns) is
+        allocated, at its default, when first read, written or given to
+        :meth:`Table.add`. A scene that never touches it never pays for it.
     """
 
     name: str
@@ -78,6 +83,7 @@ class Column:
     default: object = None
     check: str | None = None
     accumulator: bool = False
+    lazy: bool = False
 
     def empty(self, n: int) -> np.ndarray:
         fill = self.default
@@ -88,6 +94,20 @@ class Column:
 
 class TableError(ValueError):
     """Bad input for a table: names the table, column, row and value."""
+
+
+class _Store(dict):
+    """A table's arrays by column name; a lazy column not yet stored is
+    allocated at its default on first access."""
+
+    def __init__(self, table):
+        super().__init__()
+        self.table = table
+
+    def __missing__(self, name):
+        column = self.table._columns[name]  # KeyError for a name not in the schema
+        self[name] = a = column.empty(len(self.table))
+        return a
 
 
 class Table:
@@ -111,18 +131,41 @@ class Table:
 
     def __init__(self):
         self._columns = {c.name: c for c in self.schema}
-        self._data = {c.name: c.empty(0) for c in self.schema}
+        self._data = self._store()
         # work columns hold no value until a system writes them
         self.initialised = {c.name for c in self.schema if c.default is not None}
         self.version = 0
+
+    def _store(self) -> _Store:
+        store = _Store(self)
+        store.update({c.name: c.empty(0) for c in self.schema if not c.lazy})
+        return store
 
     # -- access ------------------------------------------------------------
     def __len__(self) -> int:
         return len(next(iter(self._data.values()))) if self._data else 0
 
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the columns in memory (lazy columns never used take none)."""
+        return sum(a.nbytes for a in self._data.values())
+
+    @property
+    def stored(self) -> tuple[str, ...]:
+        """The columns in memory, in schema order."""
+        return tuple(c.name for c in self.schema if c.name in self._data)
+
+    def peek(self, name: str) -> np.ndarray:
+        """A column for reading; a lazy column not in memory reads as its
+        default (a read-only broadcast view) and stays out of memory."""
+        c = self.column(name)
+        if name in self._data or not c.lazy:
+            return self._data[name]
+        return np.broadcast_to(c.empty(1)[0], (len(self), *c.shape))
+
     def __getattr__(self, name):
         data = self.__dict__.get("_data")
-        if data is not None and name in data:
+        if data is not None and name in self.__dict__["_columns"]:
             return data[name]
         raise AttributeError(
             f"{type(self).__name__} has no column {name!r}; columns: "
@@ -130,8 +173,7 @@ class Table:
         )
 
     def __setattr__(self, name, value):
-        data = self.__dict__.get("_data")
-        if data is not None and name in data:
+        if "_data" in self.__dict__ and name in self.__dict__["_columns"]:
             self.set(name, value)
         else:
             super().__setattr__(name, value)
@@ -167,9 +209,13 @@ class Table:
             self.column(name)
             new[name] = self._validated(name, values, n)
         start = len(self)
+        for name in new:  # a lazy column given now is stored from here on
+            if name not in self._data:
+                self._data[name] = self._columns[name].empty(start)
         for c in self.schema:
-            block = new[c.name] if c.name in new else c.empty(n)
-            self._data[c.name] = np.concatenate([self._data[c.name], block])
+            if c.name in self._data:
+                block = new[c.name] if c.name in new else c.empty(n)
+                self._data[c.name] = np.concatenate([self._data[c.name], block])
         self.initialised.update(new)
         self.version += 1
         return range(start, start + n)
@@ -178,7 +224,7 @@ class Table:
         """Replace every row by new ones (a structural change, for the engine
         and for systems that declare the table in ``restructures``)."""
         old = self._data
-        self._data = {c.name: c.empty(0) for c in self.schema}
+        self._data = self._store()
         try:
             return self.add(**columns)
         except Exception:

@@ -329,7 +329,8 @@ def _bonded(scene, law):
     ns.k_a, k_s = ns.E * ns.A / ns.L, ns.G * ns.A / ns.L
     k_b, k_tor = ns.E * I2 / ns.L, ns.G * 2 * I2 / ns.L
     ns.eta = bonds.viscosity[live]
-    ns.kelvin_young, ns.kelvin_viscosity = bonds.kelvin_young[live], bonds.kelvin_viscosity[live]
+    ns.kelvin_young = bonds.peek("kelvin_young")[live]
+    ns.kelvin_viscosity = bonds.peek("kelvin_viscosity")[live]
 
     ns.st = st = np.where(p.fixed_translation, 0.0, 1.0 / np.sqrt(p.mass))
     sr = np.where(p.fixed_rotation, 0.0, 1.0 / np.sqrt(p.inertia))

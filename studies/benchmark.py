@@ -144,7 +144,7 @@ def steps_timed(s, steps, repeats, profile=False):
 
 def table_bytes(table):
     """Bytes of every column of a table."""
-    return sum(getattr(table, c.name).nbytes for c in table.schema)
+    return table.nbytes
 
 
 def fused_pass(s):

@@ -77,3 +77,38 @@ def test_duplicate_of_an_existing_bond_is_refused():
     with pytest.raises(TableError, match="bonded twice"):
         b.add_pairs(p, [(1, 0)], radius_ratio=0.5, young=1e8, poisson=0.3)
     assert len(b) == 1
+
+
+def test_lazy_columns_take_memory_only_when_used():
+    """The Kelvin arm's columns and the unfused kinematics' work columns stay
+    out of memory until used; then they hold their defaults, also for rows
+    added before and after; peek reads a default without storing it."""
+    from engine import Scene
+    from engine.defaults import default_pipeline
+    from systems.bond_laws import Burgers, Maxwell
+
+    x = np.arange(4)[:, None] * [2e-3, 0, 0]
+    p = spheres(x, 1e-3)
+    b = Bonds.from_pairs(p, [(0, 1), (1, 2)], radius_ratio=0.5, young=1e8, poisson=0.3)
+    lazy = {c.name for c in Bonds.schema if c.lazy}
+    assert {"kelvin_young", "frame_rotation", "increment_bend"} <= lazy
+    assert not lazy & set(b.stored)
+    scene = Scene(p, b)
+    scene.pipeline = default_pipeline(scene, law=Maxwell())
+    scene.run(steps=3, dt=1e-7, progress=False)
+    assert not lazy & set(b.stored)  # the fused Maxwell pass reads none of them
+    full = b.nbytes
+    assert b.peek("kelvin_young").tolist() == [np.inf, np.inf] and "kelvin_young" not in b.stored
+    b.add_pairs(p, [(2, 3)], radius_ratio=0.5, young=1e8, poisson=0.3, kelvin_young=[2e8],
+                kelvin_viscosity=[1e3])
+    assert b.kelvin_young.tolist() == [np.inf, np.inf, 2e8]
+    assert b.kelvin_viscosity.tolist() == [np.inf, np.inf, 1e3]
+    assert "kelvin_normal" not in b.stored
+    scene.pipeline = default_pipeline(scene, law=Burgers())
+    scene.run(steps=3, dt=1e-7, progress=False)
+    assert {"kelvin_normal", "kelvin_tangential", "frame_rotation"} <= set(b.stored)
+    assert b.kelvin_normal.shape == (3, 3) and np.isfinite(b.kelvin_normal).all()
+    assert b.nbytes > full
+    b.add_pairs(p, [(0, 3)], radius_ratio=0.5, young=1e8, poisson=0.3, length="centre")
+    assert b.kelvin_normal.shape == (4, 3) and (b.kelvin_normal[3] == 0).all()
+    assert b.frame_rotation.shape == (4, 3, 3)
