@@ -155,7 +155,7 @@ def fused_pass(s):
         return None, 0
     f = fused[0]
     f.start(s, plan)
-    scratch = sum(a.nbytes for a in f._blocks if isinstance(a, np.ndarray))
+    scratch = f.nbytes
     f.stop(s)
     return f, scratch
 

@@ -8,8 +8,9 @@ import numpy as np
 from components.bonds import bond_length
 from engine.system import System
 from systems.bond_laws.maxwell import Maxwell
-from systems.kernels.bond_step import (colour_blocks, maxwell_step, maxwell_step_parallel,
-                                      morton_codes)
+from systems.kernels.bond_laws.maxwell import COEFFICIENTS, maxwell_coefficient_table
+from systems.kernels.bond_step import (CHUNK, IN_ROWS, OUT_ROWS, PAD, colour_blocks, maxwell_step,
+                                      maxwell_step_parallel, morton_codes)
 
 #: bonds per block of the parallel pass
 BLOCK = 256
@@ -17,6 +18,8 @@ BLOCK = 256
 PARALLEL_MIN = 8192
 #: the table's own bond order is kept when its blocks need at most this many colours
 LOCAL_COLOURS = 12
+#: the bond columns the law's per-bond coefficients are made of
+MATERIAL = ("radius", "young", "poisson", "viscosity", "length_init")
 
 
 class BondStep(System):
@@ -41,6 +44,12 @@ class BondStep(System):
     of their midpoints, so that a block touches neighbouring particles. The
     table itself, and every record, stay in the user's order. Scenes of fewer
     than :data:`PARALLEL_MIN` bonds run serially as one block, in table order.
+
+    The law's per-bond coefficients (relaxation factors and stiffnesses over
+    dt: systems.kernels.bond_laws.maxwell.maxwell_coefficients, the same
+    arithmetic as the unfused law) are computed once per run() call and again
+    whenever the step size changes, or every step if another running system
+    writes one of the bond columns they come from (:data:`MATERIAL`).
     """
 
     requires = ("particles", "bonds")
@@ -57,6 +66,7 @@ class BondStep(System):
             if r not in dropped)
         self.writes = ("bonds.normal", *force.writes, *(breakage.writes if breakage else ()))
         self._blocks = None
+        self._coefficients = None
 
     @staticmethod
     def fusable(kinematics, force) -> bool:
@@ -91,6 +101,16 @@ class BondStep(System):
         start = np.searchsorted(colour[order], np.arange(count + 1))
         self._blocks = (visit, block, order, start, np.empty((len(colour), 2), dtype=np.int64),
                         np.zeros(n, dtype=np.bool_))
+        others = [s for s in plan.active if s is not self] if plan is not None else []
+        varying = any(w in {f"bonds.{c}" for c in MATERIAL} for s in others for w in s.writes)
+        self._coefficients = [np.empty((n, len(COEFFICIENTS))), None, varying]
+        self._scratch = _scratch(numba.get_num_threads())
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the pass's scratch arrays (after start)."""
+        arrays = [*self._blocks, self._coefficients[0], *self._scratch] if self._blocks else []
+        return sum(a.nbytes for a in arrays if isinstance(a, np.ndarray))
 
     def stop(self, scene):
         """Refresh ``bonds.length`` (a function of the positions) for whoever
@@ -107,14 +127,20 @@ class BondStep(System):
         visit, block, order, start, status, broke = self._blocks
         law = self.law
         breakage = self.breakage is not None
-        kernel = (maxwell_step_parallel if block < len(b.i) and numba.get_num_threads() > 1
-                  else maxwell_step)
+        coefficients, at, varying = self._coefficients
+        if at != view.last_dt or varying:
+            maxwell_coefficient_table(b.radius, b.young, b.poisson, b.viscosity, b.length_init,
+                                      view.last_dt, law._mode, law.relax_moments, coefficients)
+            self._coefficients[1] = view.last_dt
+        workers = numba.get_num_threads() if block < len(b.i) else 1
+        kernel = maxwell_step_parallel if workers > 1 else maxwell_step
+        if len(self._scratch[2]) < workers:  # numba.set_num_threads raised since start
+            self._scratch = _scratch(workers)
         kernel(p.position, p.velocity, p.angular_velocity, p.force, p.torque, b.i, b.j,
-               b.radius, b.young, b.poisson, b.viscosity, b.length_init,
-               b.sigma_max if breakage else b.radius, b.tau_max if breakage else b.radius,
-               b.intact, broke, b.normal, b.force_normal, b.force_tangential, b.moment_normal,
-               b.moment_tangential, view.last_dt, law._mode, law.relax_moments, breakage, visit,
-               block, order, start, status)
+               b.radius, coefficients, b.sigma_max if breakage else b.radius,
+               b.tau_max if breakage else b.radius, b.intact, broke, b.normal, b.force_normal,
+               b.force_tangential, b.moment_normal, b.moment_tangential, view.last_dt, breakage,
+               visit, block, order, start, status, *self._scratch)
         if breakage and status[:, 1].any():
             now = np.flatnonzero(broke)
             b.intact[now] = False
@@ -128,3 +154,9 @@ class BondStep(System):
 
     def __repr__(self):
         return " + ".join(repr(s) for s in self.members)
+
+
+def _scratch(workers):
+    """The chunks' scratch of the fused kernel, one set per worker (thread)."""
+    return (np.zeros((workers, IN_ROWS, CHUNK + PAD)), np.zeros((workers, OUT_ROWS, CHUNK + PAD)),
+            np.zeros((workers, CHUNK), dtype=np.int64))

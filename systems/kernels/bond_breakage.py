@@ -45,4 +45,4 @@ def breaks(n, fn, ft, mn, mt, rb, sigma_max, tau_max):
     bend = 0.25 * area * rb * rb
     sigma = dot(fn, n) / area + math.sqrt(dot(mt, mt)) * rb / bend
     tau = math.sqrt(dot(ft, ft)) / area + math.sqrt(dot(mn, mn)) * rb / (2.0 * bend)
-    return sigma >= sigma_max or tau >= tau_max
+    return (sigma >= sigma_max) | (tau >= tau_max)  # no short circuit: no branch, SIMD

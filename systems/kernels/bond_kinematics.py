@@ -10,24 +10,38 @@ from systems.kernels.vector import (add, axpy, compose, dot, matrix, onto, put, 
                                     turn, vcross)
 
 
+#: below this (a / 2)^2, tan(a / 2) / (a / 2) is its Taylor series
+SERIES_LIMIT = 1e-4
+
+
+@numba.njit(cache=True, inline="always")
+def half_tan_series(x2):
+    """tan(x) / x for x^2 = x2 < SERIES_LIMIT: its Taylor series to x^6
+    (truncation < 1e-17)."""
+    return 1.0 + x2 * (1.0 / 3.0 + x2 * (2.0 / 15.0 + x2 * (17.0 / 315.0)))
+
+
 @numba.njit(cache=True, inline="always")
 def half_tan_ratio(a2):
     """tan(a / 2) / (a / 2) for a = sqrt(a2) (a < pi), its Taylor series to
     (a / 2)^6 below a / 2 = 0.01 (truncation < 1e-17)."""
     x2 = 0.25 * a2
-    if x2 < 1e-4:
-        return 1.0 + x2 * (1.0 / 3.0 + x2 * (2.0 / 15.0 + x2 * (17.0 / 315.0)))
+    if x2 < SERIES_LIMIT:
+        return half_tan_series(x2)
     x = math.sqrt(x2)
     return math.tan(x) / x
 
 
 @numba.njit(cache=True, inline="always")
-def motion(xp, xq, vp, vq, wp, wq, n_prev, dt):
+def motion(xp, xq, vp, vq, wp, wq, n_prev, dt, series=False):
     """One bond's kinematics over the step (the formulas of bond_kinematics),
     from its particles' positions and half-step velocities (tuples) and the
     previous unit normal. Returns (n, dist, dd_n, dd_t, dphi_n, dphi_t, w, q):
     the current normal and centre distance, the four increments and T as the
-    unit quaternion (w, q)."""
+    unit quaternion (w, q). ``series`` (a constant True): tan(a / 2) / (a / 2)
+    by its series whatever a, no branch and no libm call, so that a loop of
+    it vectorises; right (the same bits as False) where
+    (a / 2)^2 < SERIES_LIMIT, which the caller checks."""
     rc = sub(xq, xp)
     disp = scale(dt, sub(vq, vp))
     mid = axpy(rc, -0.5, disp)
@@ -36,7 +50,7 @@ def motion(xp, xq, vp, vq, wp, wq, n_prev, dt):
     dist = math.sqrt(dot(rc, rc))
     n = scale(1.0 / dist if dist < math.inf else math.nan, rc)  # overflow: non-finite
     a2 = dot(phi, phi)
-    h = half_tan_ratio(a2)
+    h = half_tan_series(0.25 * a2) if series else half_tan_ratio(a2)
     delta = axpy(disp, -h, vcross(phi, mid))
     m = scale(1.0 / math.sqrt(dot(mid, mid)), mid)
     sv = dot(m, delta)

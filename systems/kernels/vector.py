@@ -3,7 +3,15 @@
 import math
 import types
 
+import llvmlite.binding
 import numba
+
+# The fused bond pass (systems/kernels/bond_step.py) updates a chunk of bonds
+# in one loop over dozens of scratch rows; LLVM's loop vectoriser refuses
+# loops that need more than 128 run-time overlap checks of their arrays (one
+# per pair of rows), which that loop does. Raising the limit lets it be
+# vectorised (SIMD over bonds, the same IEEE arithmetic: the same bits).
+llvmlite.binding.set_option("viscobond", "--vectorize-memory-check-threshold=4096")
 
 
 @numba.njit(cache=True, inline="always")

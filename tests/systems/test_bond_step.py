@@ -34,12 +34,12 @@ def block(n=6, seed=1):
     return p, b
 
 
-def run(p, b, law, fuse, steps=300):
+def run(p, b, law, fuse, steps=300, dt=2e-7):
     scene = Scene(p, b)
     extra = [] if fuse else [Recorder(every(10**9), "increment_normal")]  # blocks fusion
     scene.pipeline = default_pipeline(scene, law=law, recorders=extra)
     assert any(isinstance(s, BondStep) for s in scene.plan(show=False).active) == fuse
-    scene.run(steps=steps, dt=2e-7, progress=False)
+    scene.run(steps=steps, dt=dt, progress=False)
     return {c: np.array(getattr(p if hasattr(p, c) else b, c)) for c in COLUMNS}
 
 
@@ -65,6 +65,27 @@ def test_fused_serial_pass_is_the_unfused_pipeline_bit_for_bit(relaxation):
     np.testing.assert_array_equal(got["intact"], want["intact"])
     for c in COLUMNS[:-1]:
         assert np.abs(got[c] - want[c]).max() <= 1e-12 * np.abs(want[c]).max(), c
+
+
+def test_fused_pass_with_large_rotations_is_the_unfused_pipeline_bit_for_bit():
+    """Bonds turning by more than a = 0.02 rad in a step leave the fused
+    pass's vectorised loop (its tan(a / 2) / (a / 2) is a series below that)
+    and are redone with tan: still the unfused pipeline's bits."""
+    def spinning():
+        p, b = block(seed=3)
+        b.young = 1e3  # soft: dt = 2e-5 s is stable, and 1500 rad/s turns 0.03 rad a step
+        b.sigma_max = 1e12
+        p.angular_velocity = np.random.default_rng(4).normal(0, 1500.0, p.position.shape)
+        return p, b
+
+    p, b = spinning()
+    phi = 0.5 * 2e-5 * (p.angular_velocity[b.i] + p.angular_velocity[b.j])
+    large = 0.25 * (phi**2).sum(1) >= 1e-4
+    assert 0.05 < large.mean() < 0.95  # both paths taken
+    want = run(*spinning(), Maxwell("exponential"), fuse=False, steps=20, dt=2e-5)
+    got = run(*spinning(), Maxwell("exponential"), fuse=True, steps=20, dt=2e-5)
+    for c in COLUMNS:
+        np.testing.assert_array_equal(got[c], want[c], err_msg=c)
 
 
 def test_parallel_pass_is_deterministic_across_thread_counts(monkeypatch):

@@ -20,12 +20,19 @@ def relaxation(dt, tau, mode):
     g = (1 - exp(-z)) / z with z = dt / tau (exact for constant velocity);
     trapezoidal (Crank-Nicolson on dF/dt = k du/dt - F / tau with du/dt the
     step's mean rate dd / dt): a = (1 - z / 2) / (1 + z / 2),
-    g = 1 / (1 + z / 2). z = 0 (tau = inf) gives (1, 1) in every mode.
+    g = 1 / (1 + z / 2). z = 0 (tau = inf, or dt = 0: no motion, whatever
+    tau) gives (1, 1) in every mode; z = inf (tau = 0: a viscosity whose
+    eta / E underflows) gives the limits, exponential (0, 0) and trapezoidal
+    (-1, 0), not 0 / 0.
     """
+    if dt == 0.0:
+        return 1.0, 1.0
     z = dt / tau
     if mode == EXPLICIT:
         return 1.0 - z, 1.0
     if mode == TRAPEZOIDAL:
+        if z == math.inf:
+            return -1.0, 0.0
         g = 1.0 / (1.0 + 0.5 * z)
         return (1.0 - 0.5 * z) * g, g
     if z == 0.0:
@@ -76,12 +83,16 @@ def maxwell(radius, young, poisson, viscosity, length_init, intact, normal,
     return bad
 
 
+#: the per-bond coefficients of maxwell_coefficients, in order
+COEFFICIENTS = ("a_n", "a_t", "a_twist", "a_bend", "c_n", "c_t", "c_twist", "c_bend")
+
+
 @numba.njit(cache=True, inline="always")
-def maxwell_bond(fn, ft, mn, mt, dd_n, dd_t, dphi_n, dphi_t, radius, young, poisson, viscosity,
-                 length_init, dt, mode, relax_moments):
-    """One bond's update (tuples): from its state carried with the frame
-    (T F re-projected onto / off the current normal) and its increments to
-    the new (F_n, F_t, M_n, M_t)."""
+def maxwell_coefficients(radius, young, poisson, viscosity, length_init, dt, mode, relax_moments):
+    """One bond's update coefficients over a step of dt: the relaxation
+    factors a and the stiffnesses c of the increments, (a_n, a_t, a_twist,
+    a_bend, c_n, c_t, c_twist, c_bend), so that F_n <- a_n F_n + c_n dd_n,
+    ... (maxwell_apply). They depend on the bond's material and dt only."""
     area, bend, twist, kn, kt = section(radius, young, poisson)
     inv_l = 1.0 / length_init
     an, gn = relaxation(dt, viscosity / kn, mode)
@@ -89,7 +100,33 @@ def maxwell_bond(fn, ft, mn, mt, dd_n, dd_t, dphi_n, dphi_t, radius, young, pois
     amt, gmt, amn, gmn = 1.0, 1.0, 1.0, 1.0
     if relax_moments:
         amt, gmt, amn, gmn = an, gn, at, gt
-    return (axpy(scale(an, fn), gn * kn * area * inv_l, dd_n),
-            axpy(scale(at, ft), gt * kt * area * inv_l, dd_t),
-            axpy(scale(amn, mn), -gmn * kt * twist * inv_l, dphi_n),
-            axpy(scale(amt, mt), -gmt * kn * bend * inv_l, dphi_t))
+    return (an, at, amn, amt, gn * kn * area * inv_l, gt * kt * area * inv_l,
+            -gmn * kt * twist * inv_l, -gmt * kn * bend * inv_l)
+
+
+@numba.njit(cache=True, inline="always")
+def maxwell_apply(fn, ft, mn, mt, dd_n, dd_t, dphi_n, dphi_t, c):
+    """One bond's update (tuples) with its coefficients c (maxwell_coefficients)."""
+    return (axpy(scale(c[0], fn), c[4], dd_n), axpy(scale(c[1], ft), c[5], dd_t),
+            axpy(scale(c[2], mn), c[6], dphi_n), axpy(scale(c[3], mt), c[7], dphi_t))
+
+
+@numba.njit(cache=True, inline="always")
+def maxwell_bond(fn, ft, mn, mt, dd_n, dd_t, dphi_n, dphi_t, radius, young, poisson, viscosity,
+                 length_init, dt, mode, relax_moments):
+    """One bond's update (tuples): from its state carried with the frame
+    (T F re-projected onto / off the current normal) and its increments to
+    the new (F_n, F_t, M_n, M_t)."""
+    return maxwell_apply(fn, ft, mn, mt, dd_n, dd_t, dphi_n, dphi_t, maxwell_coefficients(
+        radius, young, poisson, viscosity, length_init, dt, mode, relax_moments))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def maxwell_coefficient_table(radius, young, poisson, viscosity, length_init, dt, mode,
+                              relax_moments, out):
+    """maxwell_coefficients of every bond into out (nb, 8)."""
+    for b in range(radius.shape[0]):
+        c = maxwell_coefficients(radius[b], young[b], poisson[b], viscosity[b], length_init[b],
+                                 dt, mode, relax_moments)
+        for k in range(8):
+            out[b, k] = c[k]
