@@ -45,6 +45,15 @@ class BondStep(System):
     table itself, and every record, stay in the user's order. Scenes of fewer
     than :data:`PARALLEL_MIN` bonds run serially as one block, in table order.
 
+    Vectorised: each block is cut into chunks of CHUNK (128) intact bonds
+    whose inputs are gathered into per-thread scratch rows; one loop without
+    branches or calls then updates the whole chunk, which LLVM compiles to
+    SIMD instructions (exact IEEE operations, no fast-math: the same bits as
+    the scalar formulas); the state and the loads are then written back bond
+    by bond in the visiting order. Bonds turning by more than 0.02 rad in one
+    step (where the loop's series for tan(a / 2) / (a / 2) stops being exact
+    to round-off) are redone with tan.
+
     The law's per-bond coefficients (relaxation factors and stiffnesses over
     dt: systems.kernels.bond_laws.maxwell.maxwell_coefficients, the same
     arithmetic as the unfused law) are computed once per run() call and again
