@@ -37,14 +37,26 @@ def _render(args):
         times = [float(t) for t in times]
     elif times is not None:
         times = "all"
+    select = {}
+    for entry in args.select:
+        dim, sep, value = entry.partition("=")
+        if not sep or not dim:
+            raise SystemExit(f"viscobond render: --select {entry!r} is not NAME=VALUE")
+        select[dim] = value
     name = os.path.splitext(os.path.basename(args.result))[0]
-    for path in visual.render(args.result, args.out, times=times, name=name,
+    if select:
+        name += "_" + "_".join(f"{dim}-{value}" for dim, value in select.items())
+    try:
+        paths = visual.render(args.result, args.out, times=times, name=name,
                               colour=args.colour, movie=args.movie,
-                              window_size=tuple(args.size)):
+                              window_size=tuple(args.size), select=select)
+    except (KeyError, ValueError) as error:  # what the file lacks, or an unclear choice
+        raise SystemExit(f"viscobond render: {error.args[0]}") from None
+    for path in paths:
         print(path)
     if args.vtk:
         for path in visual.export_vtk(args.result, os.path.join(args.out, f"{name}_vtk"),
-                                      name=name).values():
+                                      name=name, select=select).values():
             if path:
                 print(path)
 
@@ -94,17 +106,24 @@ def main(argv=None):
 
     p = sub.add_parser("render", help="pictures and ParaView files of a recorded run",
                        description="Render a recorded run (NetCDF with position, particle "
-                                   "radius and, for bonds, i and j: see "
-                                   "studies.visual.with_geometry) off-screen to numbered "
-                                   "PNGs, and optionally a movie and a VTK time series.")
+                                   "radius and, for bonds, i and j, as the studies write "
+                                   "it: see studies.visual.with_geometry) off-screen to "
+                                   "numbered PNGs, and optionally a movie and a VTK time "
+                                   "series.")
     p.add_argument("result", help="RESULT.nc")
     p.add_argument("--time", nargs="+", default=None,
                    help="sample times [s] (the nearest samples) or 'all' (default: the last)")
     p.add_argument("--out", default=".", help="output folder (default: current)")
-    p.add_argument("--colour", default="normal_stress",
+    p.add_argument("--colour", default="auto",
                    help="bond colour: normal_stress, sigma, tau, strain, intact or a "
-                        "recorded bond variable (default: normal_stress)")
-    p.add_argument("--movie", default=None, help="also write this .gif or .mp4 in --out")
+                        "recorded bond variable; default auto: normal_stress where the bond "
+                        "forces and moments are recorded, else strain, else intact")
+    p.add_argument("--select", action="append", default=[], metavar="NAME=VALUE",
+                   help="the run to draw from a file of several stacked along NAME (the "
+                        "law of compare_laws.nc, the case of a sweep.nc): its label, or "
+                        "its index where NAME has no coordinate; repeat for more")
+    p.add_argument("--movie", default=None,
+                   help="also write this .gif or .mp4 (H.264) of the frames in --out")
     p.add_argument("--size", type=int, nargs=2, default=(800, 600), metavar=("W", "H"),
                    help="picture size in pixels (default: 800 600)")
     p.add_argument("--vtk", action="store_true",

@@ -22,6 +22,10 @@ kick is a half kick, so the initial velocity is the synchronised one there.
 
 Results are ``xarray.DataArray`` objects on the sample times (coordinates
 ``time`` and ``step``), so sums of them align on the samples they share.
+:func:`table_energies` gives the energies of the tables' current state
+instead, for checks inside a run loop. :func:`with_geometry` adds the
+constants a picture needs (radii, bond ends) to a Dataset, so that its
+NetCDF file renders on its own (:mod:`studies.visual`).
 """
 
 from __future__ import annotations
@@ -129,12 +133,8 @@ def kinetic_energy(ds, particles, at="synchronised"):
     >>> kinetic_energy(ds, p, at="mean").values.tolist()
     [5.0, 17.0]
     """
-    m, inertia = _column(particles, "mass"), _column(particles, "inertia")
     v, w = _values(ds, "velocity"), _values(ds, "angular_velocity")
-
-    def energy(v, w):
-        return 0.5 * (np.einsum("p,tpx,tpx->t", m, v, v) + np.einsum("p,tpx,tpx->t", inertia, w, w))
-
+    energy = lambda v, w: _kinetic(particles, v, w)
     if at == "half_step":
         return _along_time(ds, energy(v, w), "J", "kinetic energy at the half step before")
     if at not in ("synchronised", "mean"):
@@ -209,12 +209,47 @@ def stored_energy(ds, bonds):
     xarray.DataArray
         (time,) [J].
     """
-    k = bond_stiffness(bonds)
-    fn, ft, mn, mt = (_values(ds, name) for name in _STATE)
-    per_bond = (_square(fn) / (2 * k["k_a"]) + _square(ft) / (2 * k["k_s"])
-                + _square(mt) / (2 * k["k_b"]) + _square(mn) / (2 * k["k_tor"]))
-    return _along_time(ds, np.sum(per_bond * intact(ds, bonds), axis=1), "J",
-                       "elastic energy stored in the bonds")
+    stored = _stored(bonds, *(_values(ds, name) for name in _STATE), intact(ds, bonds))
+    return _along_time(ds, stored, "J", "elastic energy stored in the bonds")
+
+
+def table_energies(particles, bonds=None):
+    """Kinetic and stored energy [J] of the tables' current state, without a
+    Recorder: what :func:`kinetic_energy` (``at="half_step"``) and
+    :func:`stored_energy` give for a sample of the velocities and bond
+    states the tables hold (a bond is intact while its ``broken_time`` is
+    unset).
+
+    Parameters
+    ----------
+    particles : Particles
+        ``mass`` [kg], ``inertia`` [kg m2], ``velocity`` [m s-1],
+        ``angular_velocity`` [rad s-1].
+    bonds : Bonds, optional
+        The state vectors [N, N m], the columns of :func:`bond_stiffness`
+        and ``broken_time`` [s]; None: no stored energy.
+
+    Returns
+    -------
+    (float, float)
+        Kinetic, stored.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> p = SimpleNamespace(mass=np.array([2.0]), inertia=np.array([0.5]),
+    ...                     velocity=np.array([[3.0, 0, 0]]),
+    ...                     angular_velocity=np.array([[0, 0, 2.0]]))
+    >>> table_energies(p)
+    (10.0, 0.0)
+    """
+    kinetic = _kinetic(particles, np.asarray(particles.velocity, dtype=np.float64),
+                       np.asarray(particles.angular_velocity, dtype=np.float64))
+    if bonds is None:
+        return float(kinetic), 0.0
+    state = (np.asarray(getattr(bonds, name), dtype=np.float64)[None] for name in _STATE)
+    carrying = np.isnan(_column(bonds, "broken_time"))[None]
+    return float(kinetic), float(_stored(bonds, *state, carrying)[0])
 
 
 def dissipated_power(ds, bonds, relax_moments=False):
@@ -525,6 +560,39 @@ def reaction_force(ds, bonds, particles):
                        "reaction force of the supports", ("xyz",))
 
 
+def with_geometry(ds, particles, bonds=None):
+    """``ds`` with the scene's constants added as untimed variables:
+    ``radius`` (particle,) [m], and with ``bonds`` ``i``, ``j``,
+    ``bond_radius``, ``distance_init`` and ``length_init`` (bond,) [m], so
+    that the Dataset (and a NetCDF file written from it) can be rendered and
+    exported on its own.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> ds = xr.Dataset(coords={"time": [0.0]})
+    >>> p = SimpleNamespace(radius=np.array([1.0, 2.0]))
+    >>> b = SimpleNamespace(i=np.array([0]), j=np.array([1]), radius=np.array([0.5]))
+    >>> sorted(with_geometry(ds, p, b).data_vars)
+    ['bond_radius', 'i', 'j', 'radius']
+    """
+    out = ds.copy()
+    out["radius"] = ("particle", np.asarray(particles.radius, dtype=np.float64),
+                     {"units": "m", "long_name": "sphere radius"})
+    if bonds is not None:
+        out["i"] = ("bond", np.asarray(bonds.i, dtype=np.int64), {"long_name": "first particle"})
+        out["j"] = ("bond", np.asarray(bonds.j, dtype=np.int64),
+                    {"long_name": "second particle"})
+        out["bond_radius"] = ("bond", np.asarray(bonds.radius, dtype=np.float64),
+                              {"units": "m", "long_name": "bond radius"})
+        for name, doc in (("distance_init", "centre distance at creation"),
+                          ("length_init", "bond length at creation")):
+            if hasattr(bonds, name):
+                out[name] = ("bond", np.asarray(getattr(bonds, name), dtype=np.float64),
+                             {"units": "m", "long_name": doc})
+    return out
+
+
 def _components(n, i, j):
     """Connected-component labels of n nodes over the edges (i, j): minimum
     label propagation with pointer jumping, then renumbered by decreasing
@@ -588,6 +656,23 @@ def _values(ds, name):
         raise KeyError(f"studies.analysis: the Dataset has no {name!r}; record it "
                        f"(Recorder(..., {name!r}, ...))")
     return np.asarray(ds[name].values, dtype=np.float64)
+
+
+def _kinetic(particles, v, w):
+    """sum_p (m_p |v_p|^2 + I_p |w_p|^2) / 2 over the particle axis of
+    (..., particle, xyz) velocities [J]."""
+    m, inertia = _column(particles, "mass"), _column(particles, "inertia")
+    return 0.5 * (np.einsum("p,...px,...px->...", m, v, v)
+                  + np.einsum("p,...px,...px->...", inertia, w, w))
+
+
+def _stored(bonds, fn, ft, mn, mt, carrying):
+    """The stored energy of :func:`stored_energy` from (time, bond, xyz)
+    forces and moments and the (time, bond) intact mask [J], (time,)."""
+    k = bond_stiffness(bonds)
+    per_bond = (_square(fn) / (2 * k["k_a"]) + _square(ft) / (2 * k["k_s"])
+                + _square(mt) / (2 * k["k_b"]) + _square(mn) / (2 * k["k_tor"]))
+    return np.sum(per_bond * carrying, axis=1)
 
 
 def _square(vectors):

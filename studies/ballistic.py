@@ -12,7 +12,8 @@ import numpy as np
 
 from components import Particles
 from engine import Scene, every
-from studies.plotting import figure, save
+from studies.analysis import with_geometry
+from studies.plotting import figure, label_axes, save, style
 from systems import Gravity, Leapfrog, Recorder
 
 G = np.array([0.0, 0.0, -9.81])
@@ -37,23 +38,35 @@ def exact(x0, v0, t):
 
 
 def run(out=".", smoke=False):
-    """Run, write ballistic.nc and ballistic.png into ``out``; return the Dataset."""
+    """Run, write ballistic.nc (the positions and velocities, streamed while
+    the run goes, then rewritten with the sphere radii, which ``viscobond
+    render`` needs, and the largest error in the attrs) and ballistic.png
+    into ``out``; return the Dataset."""
     os.makedirs(out, exist_ok=True)
-    scene = build(path=os.path.join(out, "ballistic.nc"))
+    path = os.path.join(out, "ballistic.nc")
+    scene = build(path=path)
     x0, v0 = scene.particles.position.copy(), scene.particles.velocity.copy()
     ds = scene.run(until=0.2 if smoke else 1.0, dt=1e-3, progress=False)
     ref = exact(x0, v0, ds.time.values)
     err = float(np.max(np.abs(ds.position.values - ref)))
+    ds = with_geometry(ds, scene.particles)
     ds.attrs["max_abs_error_m"] = err
-    fig, ax = figure(figsize=(6, 4))
-    t_fine = np.linspace(0, float(ds.time[-1]), 200)
-    fine = exact(x0, v0, t_fine)
-    for k in range(ds.sizes["particle"]):
-        ax.plot(fine[:, k, 0], fine[:, k, 2], "-", color=f"C{k}", lw=1)
-        ax.plot(ds.position[:, k, 0], ds.position[:, k, 2], "o", color=f"C{k}", ms=3)
-    ax.set(xlabel="x [m]", ylabel="z [m]",
-           title=f"Leapfrog (dots) vs analytic parabola (lines), max error {err:.1e} m")
-    save(fig, out, "ballistic.png")
+    ds.to_netcdf(path)
+    _plot(out, ds, x0, v0, err)
     print(f"ballistic: {ds.sizes['particle']} particles, {ds.sizes['time']} samples, "
           f"max |x - x_exact| = {err:.3e} m")
     return ds
+
+
+@style()
+def _plot(out, ds, x0, v0, err):
+    fig, ax = figure(figsize=(6, 4))
+    t_fine = np.linspace(0, float(ds.time[-1]), 200)
+    fine = exact(x0, v0, t_fine)
+    x, z = ds.position.isel(xyz=0), ds.position.isel(xyz=2)
+    for k in range(ds.sizes["particle"]):
+        ax.plot(fine[:, k, 0], fine[:, k, 2], "-", color=f"C{k}", lw=1)
+        ax.plot(x[:, k], z[:, k], "o", color=f"C{k}", ms=3)
+    label_axes(ax, x=("x", x.attrs["units"]), y=("z", z.attrs["units"]))
+    ax.set_title(f"Leapfrog (dots) vs analytic parabola (lines), max error {err:.1e} m")
+    save(fig, out, "ballistic.png")

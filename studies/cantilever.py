@@ -103,7 +103,8 @@ import numpy as np
 
 from components import Bonds, Particles
 from engine import Scene, Trigger, default_pipeline, every
-from studies.plotting import figure, save
+from studies.analysis import with_geometry
+from studies.plotting import figure, label, save, style
 from systems import LocalDamping, PointLoad, Recorder
 from systems.bond_laws import Maxwell
 
@@ -308,7 +309,8 @@ def creep(n_bonds=N_BONDS, load=LOAD, tau_periods=10.0, periods=250.0, fit_from=
     damping the first :data:`DAMPED`; fit u(t) from ``fit_from`` periods
     (default DAMPED + 2) on. About ``samples`` samples over the run, plus 40
     a period before the fit window (the start-up transient). Returns
-    (Dataset, dict of results)."""
+    (Dataset of the recorded ``columns`` and the chain's geometry (see
+    :func:`studies.analysis.with_geometry`), dict of results)."""
     ts = setup(n_bonds, tau_periods)
     steps = int(np.rint(periods * ts["period"] / ts["dt"]))
     _, e = directions(axis)
@@ -322,6 +324,7 @@ def creep(n_bonds=N_BONDS, load=LOAD, tau_periods=10.0, periods=250.0, fit_from=
     clock = _time.perf_counter()
     ds = scene.run(steps=steps, dt=ts["dt"], progress=False)
     wall = _time.perf_counter() - clock
+    ds = with_geometry(ds, scene.particles, scene.bonds)
     t, u = ds.time.values, tip_deflection(ds, e, x0)
     window = t >= start
     intercept, slope = fit_line(t[window], u[window])
@@ -339,10 +342,12 @@ def creep(n_bonds=N_BONDS, load=LOAD, tau_periods=10.0, periods=250.0, fit_from=
 def run(out=".", smoke=False):
     """The creeping cantilever: a clamped chain of 5 spheres (4 bonds) under a
     constant end load, Maxwell bonds. Writes cantilever.nc (positions and bond
-    shear forces, streamed, plus the tip deflection and the closed-form
-    numbers) and cantilever.png (tip deflection against time with the
-    analytic creep line) into ``out``; returns the Dataset, the closed-form and
-    measured numbers in its attrs.
+    forces and moments, streamed while the run goes, then rewritten with the
+    tip deflection, the geometry that ``viscobond render`` needs and the
+    closed-form numbers: the returned Dataset) and
+    cantilever.png (tip deflection against time with the analytic creep
+    line) into ``out``; returns the Dataset, the closed-form and measured
+    numbers in its attrs.
 
     Choices. P = 5e-6 N gives a tip deflection of 2.3e-8 m, 2.9e-6 of the
     8 mm chain, so the geometric non-linearity (relative order (u / L)^2) is
@@ -362,7 +367,8 @@ def run(out=".", smoke=False):
     path = os.path.join(out, "cantilever.nc")
     tau_periods, periods = (5.0, 25.0) if smoke else (10.0, 250.0)
     ds, res = creep(tau_periods=tau_periods, periods=periods, path=path,
-                    columns=("position", "force_tangential"))
+                    columns=("position", "force_normal", "force_tangential", "moment_normal",
+                             "moment_tangential"))
     t, u = res["t"], res["u"]
     ds["tip_deflection"] = ("time", u, {"units": "m",
                                         "long_name": "tip displacement along the load"})
@@ -380,7 +386,7 @@ def run(out=".", smoke=False):
              "intercept_rel_error": res["intercept_error"],
              "lag_periods": res["lag_periods"], "wall_time_s": res["wall"]}
     ds.attrs.update(attrs)
-    _append(path, ds, attrs)
+    ds.to_netcdf(path)
     _plot(out, ds, res)
     print(f"cantilever: {res['n_bonds']} bonds, P = {res['load']:.3g} N, "
           f"tau_t = {res['tau_t']:.4g} s = {tau_periods:g} bending periods, "
@@ -394,19 +400,7 @@ def run(out=".", smoke=False):
     return ds
 
 
-def _append(path, ds, attrs):
-    """Add the derived tip deflections and the closed-form numbers to the file
-    the Recorder streamed."""
-    import netCDF4
-
-    with netCDF4.Dataset(path, "a") as nc:
-        for name in ("tip_deflection", "tip_deflection_analytic"):
-            v = nc.createVariable(name, "f8", ("time",), fill_value=False)
-            v[:] = ds[name].values
-            v.setncatts(ds[name].attrs)
-        nc.setncatts(attrs)
-
-
+@style()
 def _plot(out, ds, res):
     t, u, tau = res["t"], res["u"], res["tau_t"]
     bending, shear, rate = res["bending"], res["shear"], res["rate"]
@@ -427,19 +421,20 @@ def _plot(out, ds, res):
         inset.axvspan(0, DAMPED * res["period"] / tau, color="C1", alpha=0.15, lw=0)
         inset.set_title("start-up", fontsize=8)
         inset.tick_params(labelsize=7)
-    top.set(ylabel="tip deflection [nm]", ylim=(0, None),
+    top.set(ylabel=label(ds.tip_deflection, units="nm"), ylim=(0, None),
             title=f"Creeping cantilever: {res['n_bonds']} Maxwell bonds, end load "
                   f"{res['load']:.0e} N")
-    top.legend(loc="lower right", fontsize=8)
+    top.legend(loc="lower right")
     creep_part = u - bending - shear
     bottom.plot(s, creep_part * nm, "-", color="C0", lw=1.2, label="simulation")
     bottom.plot(s, rate * t * nm, "--", color="k", lw=1, label="analytic")
     bottom.axvspan(res["fit_from"] / tau, s[-1], color="0.92", lw=0, zorder=0,
                    label="fit window")
     top_value = rate * t[-1] * nm
-    bottom.set(xlabel=r"time / $\tau_t$   ($\tau_t = \eta / G$)",
-               ylabel=r"$u - u_{static}$ [nm]", ylim=(-0.15 * top_value, 1.15 * top_value),
+    bottom.set(xlabel=label(r"time / $\tau_t$   ($\tau_t = \eta / G$)", "1"),
+               ylabel=label(r"$u - u_{static}$", "nm"),
+               ylim=(-0.15 * top_value, 1.15 * top_value),
                title=f"creep: rate {res['measured_rate']:.4e} m/s, analytic "
                      f"{res['rate']:.4e} m/s (error {res['rate_error']:+.1e})")
-    bottom.legend(loc="upper left", fontsize=8)
+    bottom.legend(loc="upper left")
     save(fig, out, "cantilever.png")

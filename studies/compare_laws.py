@@ -74,7 +74,8 @@ import xarray as xr
 import systems.bond_laws as bond_laws
 from components import Bonds, Particles
 from engine import Scene, System, default_pipeline, every
-from studies.plotting import figure, save
+from studies.analysis import bond_strain, with_geometry
+from studies.plotting import figure, label, save, style
 from systems import Leapfrog, PointLoad, Recorder
 from systems.bond_laws.base import RELAXATION, BondLaw
 
@@ -275,7 +276,8 @@ def simulate(law, columns, mode, dt, steps, sample, ramp):
     """Run the pair with ``law`` and material ``columns``: mode "creep" (the
     pull P on sphere 1) or "relaxation" (the stretch over ``ramp`` steps,
     then hold). Returns the Dataset (position, force_normal every ``sample``
-    steps, 0 .. steps)."""
+    steps, 0 .. steps, and the pair's geometry: see
+    :func:`studies.analysis.with_geometry`)."""
     c = constants()
     particles, bonds = pair(mode == "relaxation")
     for name, value in columns.items():
@@ -290,7 +292,7 @@ def simulate(law, columns, mode, dt, steps, sample, ramp):
         assert isinstance(scene.pipeline[-1], Leapfrog)
         velocity = np.array([[0.0, 0, 0], [STRAIN * c["length_init"] / (ramp * dt), 0, 0]])
         scene.pipeline[-1] = Ramp(velocity, ramp)
-    return scene.run(steps=steps + 1, dt=dt, progress=False)
+    return with_geometry(scene.run(steps=steps + 1, dt=dt, progress=False), particles, bonds)
 
 
 # -- the study ----------------------------------------------------------------------------
@@ -301,11 +303,15 @@ def run(out=".", smoke=False):
 
     Variables (law, time): creep_elongation (simulated), creep_exact (the
     closed form with inertia), creep_quasi_static (P J(t), no inertia),
-    relaxation_force (simulated, tension > 0) and relaxation_exact; (law,):
+    relaxation_force (simulated, tension > 0) and relaxation_exact; (law,
+    time, particle, xyz): position (of the creep test); (law,):
     creep_error, relaxation_error, relaxation_mode, and the material columns
     young, viscosity, kelvin_young, kelvin_viscosity [Pa, Pa s] (inf: not
-    read by the law). attrs: each law's repr and parameters
-    (``law_<name>``), the set-up (k, m, tau, dt, P, x0, ...).
+    read by the law); the pair's geometry (``radius`` (particle,), ``i``,
+    ``j``, ``bond_radius``, ... (bond,)), so that ``viscobond render
+    compare_laws.nc --select law=NAME`` draws one law's creep. attrs: each
+    law's repr and parameters (``law_<name>``), the set-up (k, m, tau, dt,
+    P, x0, ...).
     """
     os.makedirs(out, exist_ok=True)
     c = constants()
@@ -331,10 +337,10 @@ def run(out=".", smoke=False):
                               for mode in ("creep", "relaxation"))
         t = creep_ds.time.values
         assert np.array_equal(t, relax_ds.time.values)
-        rc = creep_ds.position.values[:, 1] - creep_ds.position.values[:, 0]
-        elongation = np.linalg.norm(rc, axis=1) - np.linalg.norm(rc[0])
+        elongation = (bond_strain(creep_ds, creep_ds) * creep_ds.length_init).values[:, 0]
         force = relax_ds.force_normal.values[:, 0, 0]  # on sphere 0, along +x: tension
         rows.append({
+            "position": creep_ds.position.values,
             "creep_elongation": elongation,
             "creep_exact": creep(law_model, c["mass"], load, t),
             "creep_quasi_static": load * compliance(base, t, *consts),
@@ -364,8 +370,12 @@ def run(out=".", smoke=False):
                               {"units": "N", "long_name": "bond tension, ramp then hold"}),
          "relaxation_exact": (dims, stack("relaxation_exact"),
                               {"units": "N", "long_name": "closed form (Boltzmann)"}),
-         "relaxation_mode": ("law", [r["mode"] for r in rows])},
+         "relaxation_mode": ("law", [r["mode"] for r in rows]),
+         "position": (("law", "time", "particle", "xyz"), stack("position"),
+                      {**creep_ds.position.attrs, "long_name": "centre position, creep test"})},
         coords={"law": names, "time": ("time", t, {"units": "s"})})
+    geometry = [name for name in creep_ds.data_vars if "time" not in creep_ds[name].dims]
+    ds = ds.merge(creep_ds[geometry])
     for key in ("young", "viscosity", "kelvin_young", "kelvin_viscosity"):
         unit = "Pa" if key.endswith("young") else "Pa s"
         values = [MATERIAL["young"] if key == "young" else r["columns"][key] for r in rows]
@@ -391,6 +401,7 @@ def run(out=".", smoke=False):
     return ds
 
 
+@style()
 def _plot(out, ds):
     tau, k, load, x0 = (ds.attrs[k] for k in ("tau_s", "k_N_m", "load_N", "stretch_m"))
     s = ds.time.values / tau
@@ -400,16 +411,14 @@ def _plot(out, ds):
     for name in ds.law.values:
         base = name.split("-")[0]
         colour = colours.setdefault(base, f"C{len(colours)}")
-        style = "--" if name.endswith("exponential") else "-"
+        dashes = "--" if name.endswith("exponential") else "-"
         row = ds.sel(law=name)
-        creep_ax.plot(s, row.creep_elongation * k / load, style, color=colour, lw=1.2,
-                      label=name)
-        relax_ax.plot(s, row.relaxation_force / (k * x0), style, color=colour, lw=1.2,
-                      label=name)
+        creep_ax.plot(s, row.creep_elongation * k / load, dashes, color=colour, label=name)
+        relax_ax.plot(s, row.relaxation_force / (k * x0), dashes, color=colour, label=name)
         for ax, sim, exact in ((creep_err, row.creep_elongation, row.creep_exact),
                                (relax_err, row.relaxation_force, row.relaxation_exact)):
             err = np.abs(sim - exact) / np.abs(exact).max()
-            ax.semilogy(s, np.maximum(err, 1e-17), style, color=colour, lw=1, label=name)
+            ax.semilogy(s, np.maximum(err, 1e-17), dashes, color=colour, lw=1, label=name)
     for name in dict.fromkeys(n.split("-")[0] for n in ds.law.values):
         row = ds.sel(law=next(n for n in ds.law.values if n.split("-")[0] == name))
         creep_ax.plot(s, row.creep_exact * k / load, ":", color="k", lw=1)
@@ -419,9 +428,9 @@ def _plot(out, ds):
     creep_ax.plot([], [], ":", color="k", label="closed form")
     creep_ax.plot([], [], "-", color="0.6", lw=3, alpha=0.4, label="no inertia: P J(t)")
     peak = float(ds.relaxation_exact.max()) / (k * x0)
-    creep_ax.set(ylabel=r"elongation $x\,k/P$",
+    creep_ax.set(ylabel=label(r"elongation $x\,k/P$", "1"),
                  title="Creep: constant pull $P$ on the free sphere")
-    relax_ax.set(ylabel=r"tension $F/(k\,x_0)$", ylim=(-0.05, 1.3),
+    relax_ax.set(ylabel=label(r"tension $F/(k\,x_0)$", "1"), ylim=(-0.05, 1.3),
                  title=f"Relaxation: stretch $x_0$ over {ds.attrs['ramp_s'] / tau:g}"
                        r" $\tau$, then hold")
     relax_ax.text(0.98, 0.8, f"Elastic and Kelvin-Voigt hold $k x_0$ (lines on top of each "
@@ -429,14 +438,14 @@ def _plot(out, ds):
                   f"the ramp", transform=relax_ax.transAxes, ha="right", fontsize=8)
     fig.suptitle(f"One bond, every law: $k = EA/L_{{init}}$, $\\tau = \\eta/E$, "
                  f"$w_0\\tau$ = {ds.attrs['w0_rad_s'] * tau:.0f} ($w_0^2 = k/m$), "
-                 f"dt = $\\tau$/{tau / ds.attrs['dt_s']:.0f}", fontsize=11)
-    creep_err.set(xlabel=r"time / $\tau$  ($\tau = \eta / E$)",
-                  ylabel="|simulation - closed form| / max", ylim=(1e-17, 1e-1))
-    relax_err.set(xlabel=r"time / $\tau$", ylabel="|simulation - closed form| / max",
+                 f"dt = $\\tau$/{tau / ds.attrs['dt_s']:.0f}")
+    error = label("|simulation - closed form| / max", "1")
+    creep_err.set(xlabel=label(r"time / $\tau$  ($\tau = \eta / E$)", "1"), ylabel=error,
                   ylim=(1e-17, 1e-1))
+    relax_err.set(xlabel=label(r"time / $\tau$", "1"), ylabel=error, ylim=(1e-17, 1e-1))
     for ax in (creep_err, relax_err):
         ax.axhline(1e-3, color="k", lw=0.8, ls="-.")
         ax.text(0.01, 1.4e-3, "1e-3", transform=ax.get_yaxis_transform(), fontsize=7)
-    creep_ax.legend(fontsize=7, ncol=2, loc="upper left")
-    relax_err.legend(fontsize=7, ncol=2, loc="center right")
+    creep_ax.legend(ncol=2, loc="upper left")
+    relax_err.legend(ncol=2, loc="center right")
     save(fig, out, "compare_laws.png")

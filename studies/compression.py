@@ -6,7 +6,10 @@ gap; it rests on a fixed bottom wall and a top wall moves down at constant
 speed. Unbonded contacts (between fragments and with the walls) follow
 Hertz-Mindlin. The study records the wall reaction and the bonds' state and
 reports the force-displacement curve and the broken-bond fraction against the
-nominal strain (wall displacement over the agglomerate's diameter).
+nominal strain (wall displacement over the agglomerate's diameter). It records
+the particle positions too, and writes the sphere and bond geometry into its
+NetCDF file, so that ``viscobond render compression.nc`` draws the crushing
+(bonds coloured by their strain; broken bonds hidden).
 """
 
 from __future__ import annotations
@@ -18,8 +21,9 @@ import numpy as np
 
 from components import Bonds, Particles, Walls
 from engine import Scene, default_pipeline, every
+from studies.analysis import broken_fraction, with_geometry
 from studies.packings import Sphere, random_dense
-from studies.plotting import figure, save
+from studies.plotting import figure, label_axes, save, style
 from systems import Recorder
 from systems.bond_laws import Maxwell
 from systems.contact_laws import HertzMindlin
@@ -55,7 +59,7 @@ def build(size=6.0, speed=0.05, seed=1, path=None, sample=200):
                            friction=0.5)
     scene.pipeline = default_pipeline(
         scene, law=Maxwell(relaxation="exponential"), contact=contact, damping=0.2,
-        recorders=[Recorder(every(sample), "walls.force", "walls.point", "intact",
+        recorders=[Recorder(every(sample), "position", "walls.force", "walls.point", "intact",
                             "broken_time", path=path)])
     # leapfrog's limit for the stiffest bond and its lightest sphere, with margin
     k = m["young"] * np.pi * bonds.radius**2 / bonds.length_init
@@ -66,11 +70,13 @@ def build(size=6.0, speed=0.05, seed=1, path=None, sample=200):
 
 def run(out=".", smoke=False, strain=None):
     """Crush the agglomerate to ``strain`` (default 0.15, 0.06 for the smoke
-    size); write compression.nc and compression.png into ``out``; return the
-    Dataset."""
+    size); write compression.nc (streamed while the run goes, then rewritten
+    with the derived curves, the geometry and the run's numbers: the
+    returned Dataset) and compression.png into ``out``; return the Dataset."""
     os.makedirs(out, exist_ok=True)
     strain = (0.06 if smoke else 0.15) if strain is None else strain
-    scene, height, dt = build(size=4.0 if smoke else 7.0, path=os.path.join(out, "compression.nc"))
+    path = os.path.join(out, "compression.nc")
+    scene, height, dt = build(size=4.0 if smoke else 7.0, path=path)
     speed = -float(scene.walls.velocity[1, 2])
     t0 = time.perf_counter()
     ds = scene.run(until=strain * height / speed, dt=dt)
@@ -78,22 +84,16 @@ def run(out=".", smoke=False, strain=None):
     gap = ds["wall_point"].isel(wall=1, xyz=2) - ds["wall_point"].isel(wall=0, xyz=2)
     displacement = gap[0] - gap
     ds["displacement"] = displacement.assign_attrs(units="m", long_name="top wall travel")
-    ds["strain"] = (displacement / height).assign_attrs(units="1", long_name="nominal strain")
+    ds["strain"] = (displacement / height).assign_attrs(
+        units="1", long_name="nominal strain (wall travel / height)")
     ds["top_force"] = ds["wall_force"].isel(wall=1, xyz=2).assign_attrs(
-        units="N", long_name="force of the agglomerate on the top wall (compression > 0)")
-    ds["broken_fraction"] = (1 - ds["intact"].mean("bond")).assign_attrs(
-        units="1", long_name="fraction of bonds broken")
+        units="N", long_name="force on the top wall (compression > 0)")
+    ds["broken_fraction"] = broken_fraction(ds)
+    ds = with_geometry(ds, scene.particles, scene.bonds)
     ds.attrs.update(particles=len(scene.particles), bonds=len(scene.bonds), height_m=height,
                     speed_m_s=speed, run_time_s=elapsed)
-
-    fig, (a, b) = figure(nrows=2, figsize=(6, 6), sharex=True)
-    a.plot(ds.strain, ds.top_force, "-", lw=1)
-    a.set(ylabel="top wall force [N]",
-          title=f"Uniaxial compression: {len(scene.particles)} spheres, "
-                f"{len(scene.bonds)} Maxwell bonds")
-    b.plot(ds.strain, ds.broken_fraction, "-", color="C3", lw=1)
-    b.set(xlabel="nominal strain (wall travel / height)", ylabel="broken bond fraction")
-    save(fig, out, "compression.png")
+    ds.to_netcdf(path)
+    _plot(out, ds)
     peak = int(np.argmax(ds.top_force.values))
     print(f"compression: {len(scene.particles)} particles, {len(scene.bonds)} bonds, "
           f"{scene.step} steps of {dt:.3g} s in {elapsed:.1f} s")
@@ -101,3 +101,15 @@ def run(out=".", smoke=False, strain=None):
           f"{float(ds.strain[peak]):.3f}; broken fraction at the end "
           f"{float(ds.broken_fraction[-1]):.3f}")
     return ds
+
+
+@style()
+def _plot(out, ds):
+    fig, (a, b) = figure(nrows=2, figsize=(6, 6), sharex=True)
+    a.plot(ds.strain, ds.top_force, "-", lw=1)
+    a.set_title(f"Uniaxial compression: {ds.attrs['particles']} spheres, "
+                f"{ds.attrs['bonds']} Maxwell bonds")
+    label_axes(a, y=ds.top_force)
+    b.plot(ds.strain, ds.broken_fraction, "-", color="C3", lw=1)
+    label_axes(b, x=ds.strain, y=ds.broken_fraction)
+    save(fig, out, "compression.png")

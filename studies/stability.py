@@ -59,8 +59,8 @@ import xarray as xr
 from components import Bonds, Particles
 from engine import NonFiniteError, Scene, critical_timestep, default_pipeline
 from engine.timestep import bond_blocks
-from studies.analysis import bond_stiffness
-from studies.plotting import figure, save
+from studies.analysis import bond_stiffness, table_energies
+from studies.plotting import figure, label, save, style
 from systems.bond_laws import Elastic, Maxwell
 
 RELAXATION = ("explicit", "exponential")
@@ -153,15 +153,9 @@ def exact_step(p, b):
 
 
 def energy(p, b):
-    """Kinetic (half-step velocities) + stored elastic energy [J]."""
-    k = bond_stiffness(b)
-    kin = 0.5 * np.sum(p.mass * np.sum(p.velocity**2, 1)) + \
-        0.5 * np.sum(p.inertia * np.sum(p.angular_velocity**2, 1))
-    sq = lambda v: np.sum(np.asarray(v) ** 2, axis=-1)
-    stored = np.sum(sq(b.force_normal) / (2 * k["k_a"]) + sq(b.force_tangential) / (2 * k["k_s"])
-                    + sq(b.moment_tangential) / (2 * k["k_b"])
-                    + sq(b.moment_normal) / (2 * k["k_tor"]))
-    return float(kin + stored)
+    """Kinetic (half-step velocities) + stored elastic energy [J] of the
+    tables' current state (:func:`studies.analysis.table_energies`)."""
+    return sum(table_energies(p, b))
 
 
 def classify(p, b, law, dt, steps=STEPS):
@@ -341,6 +335,7 @@ def _summary(ds):
           f"{'stable' if a['rotation_left_out_stable'] else 'unstable'})")
 
 
+@style()
 def _plot(out, ds):
     fig, axes = figure(nrows=1, ncols=3, figsize=(15, 4.8))
     s = ds.tau_ratio.values
@@ -355,14 +350,15 @@ def _plot(out, ds):
         ax.axhline(1.0, color="0.4", ls="--", lw=1, label=r"elastic $dt\,w_0 = 2$")
         other = RELAXATION[1 - RELAXATION.index(mode)]
         ax.plot(fine, boundary(other, fine), ":", color="0.5", lw=1, label=f"theory ({other})")
-        ax.set(xscale="log", xlabel=r"$\tau / dt$", ylabel=r"$dt / dt_{crit}$, $dt_{crit} = 2/w_0$",
+        ax.set(xscale="log", xlabel=label(r"$\tau / dt$", "1"),
+               ylabel=label(r"$dt / dt_{crit}$, $dt_{crit} = 2/w_0$", "1"),
                ylim=(r[0] - 0.05, r[-1] + 0.05),
                title=f"Maxwell, {mode} relaxation: axial bond to a clamp")
         formula = (r"$(dt\,w_0)^2 + 2\,dt/\tau = 4$" if mode == "explicit"
                    else r"$(dt\,w_0)^2 = 2z\coth(z/2)$, $z = dt/\tau$")
         ax.text(0.97, 0.03, formula, transform=ax.transAxes, ha="right", fontsize=9,
                 bbox=dict(fc="w", ec="0.7"))
-        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3)
     # elastic row, drawn as a strip on the right of both maps
     se = ds.stable_elastic.values.astype(bool)
     for ax in axes[:2]:
@@ -389,10 +385,10 @@ def _plot(out, ds):
             f"{'stable' if a['rotation_left_out_stable'] else 'blows up'}",
             transform=ax.transAxes, ha="left", va="top", fontsize=8, color="tab:orange")
     ax.axhline(a["growth_threshold"], color="0.5", ls=":", lw=1, label="threshold")
-    ax.set(xlabel=r"$dt / (2/w_{max})$", ylabel="largest energy / initial",
+    ax.set(xlabel=label(r"$dt / (2/w_{max})$", "1"), ylabel=label("largest energy / initial", "1"),
            title="Rotational branch: 4 light spheres, elastic",
            xlim=(min(q[0], 0.5) - 0.05, right))
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     fig.suptitle(f"Leapfrog stability: stable / unstable runs ({a['steps']} steps, unstable: "
-                 f"non-finite or energy x{a['growth_threshold']:g}) against theory", fontsize=11)
+                 f"non-finite or energy x{a['growth_threshold']:g}) against theory")
     save(fig, out, "stability.png")

@@ -160,7 +160,9 @@ proportional to V_k^2 + W U_k (U_k - V_k); relative state errors e change it
 by at most 4 e / (1 - s) relative (s = sin(theta / 2) = dt w0 / 2, with
 |U| <= a, |V| <= a sin(theta) / cos(theta / 2), H ~ V_0^2), which with
 e = bound is its drift bound. The energy of the half-step velocities,
-E_k = (1/2) sum m |v_{k-1/2}|^2 + |F_k|^2 / (2 k_a), differs from H by
+E_k = (1/2) sum m |v_{k-1/2}|^2 + |F_k|^2 / (2 k_a) (studies.analysis's
+kinetic energy at the half step plus the stored energy, whose rotational
+and other spring parts vanish here), differs from H by
 (k_a / 2) u_k (u_k - u_{k-1}); with u_k = A cos(psi_k), H = (k_a / 2) A^2
 cos^2(theta / 2), so it stays in the band::
 
@@ -182,8 +184,8 @@ import xarray as xr
 
 from components import Bonds, Particles
 from engine import NonFiniteError, Scene, critical_timestep, default_pipeline, every
-from studies.analysis import bond_stiffness
-from studies.plotting import figure, save
+from studies.analysis import bond_stiffness, kinetic_energy, stored_energy
+from studies.plotting import figure, label, save, style
 from systems import Recorder
 from systems.bond_laws import Elastic, Maxwell
 
@@ -379,7 +381,8 @@ def axial(young=BASE["young"], radius=BASE["radius"], ratio=BASE["ratio"], tau_r
     v0 = STRAIN * b.length_init[0] * math.sqrt(k_a * (1 / m1 + 1 / m2))
     p.velocity = np.array([-m2 / (m1 + m2) * v0 * n, m1 / (m1 + m2) * v0 * n])
     ds, wall = simulate(p, b, law_of(relaxation), dt, steps,
-                        ("position", "velocity", "force_normal"), samples)
+                        ("position", "velocity", "angular_velocity", "force_normal",
+                         "force_tangential", "moment_normal", "moment_tangential"), samples)
     k = ds.step.values
     with localcontext() as ctx:
         ctx.prec = DIGITS
@@ -406,9 +409,8 @@ def axial(young=BASE["young"], radius=BASE["radius"], ratio=BASE["ratio"], tau_r
         u_over_l = _float(U) / b.length_init[0]
         transverse = float(np.max(_float(_norm(across)))) / amp
         W = float(W)
-    mv2 = np.sum(p.mass[None, :, None] * ds.velocity.values ** 2, axis=(1, 2))
-    half_step = (0.5 * mv2 + np.sum(ds.force_normal.values[:, 0] ** 2, -1) / (2 * k_a)) \
-        / (0.5 * mv2[0])
+    kinetic = kinetic_energy(ds, p, at="half_step").values
+    half_step = (kinetic + stored_energy(ds, b).values) / kinetic[0]
     theta = 2 * math.asin(min(1.0, math.sqrt(W) / 2))
     result = dict(motion="axial", law=relaxation, young=young, radius=radius, ratio=ratio,
                   tau_ratio=tau_ratio, viscosity=float(b.viscosity[0]), steps=steps, dt=dt,
@@ -565,11 +567,11 @@ def probe_tau_underflow():
     0): what the engine does (a valid, if absurd, positive viscosity)."""
     p, b = pair()
     dt = FRACTION * float(critical(p, b))
-    b.viscosity = 5e-324
     p.velocity[1] = STRAIN * b.length_init[0] / dt * unit(AXIS)
-    scene = Scene(p, b)
-    scene.pipeline = default_pipeline(scene, law=Maxwell("exponential"), breakage=False)
-    try:
+    try:  # the table may refuse the value already
+        b.viscosity = 5e-324
+        scene = Scene(p, b)
+        scene.pipeline = default_pipeline(scene, law=Maxwell("exponential"), breakage=False)
         scene.run(steps=10, dt=dt, progress=False)
     except Exception as err:  # noqa: BLE001 - the probe reports whatever happens
         return f"{type(err).__name__}: {err}"
@@ -805,28 +807,30 @@ def _summary(ds):
     print(f"  probe, Maxwell exponential with eta = 5e-324 Pa s: {a['probe_tau_underflow']}")
 
 
+@style()
 def _plot(out, ds):
     fig, axes = figure(nrows=2, ncols=3, figsize=(16, 9))
     sweep = ds.sweep.values
+    error = label("relative error", "1")
 
-    def panel(ax, mask, x, label, xlabel, title):
-        ax.loglog(x[mask], ds.observed.values[mask], "o", label=f"observed {label}")
+    def panel(ax, mask, x, xlabel, title):
+        ax.loglog(x[mask], ds.observed.values[mask], "o", label="observed")
         ax.loglog(x[mask], ds.bound.values[mask], "k_", ms=12, label="bound")
         ax.loglog(x[mask], ds.estimate.values[mask], "x", color="0.5", label="estimate")
-        ax.set(xlabel=xlabel, ylabel="relative error", title=title)
+        ax.set(xlabel=xlabel, ylabel=error, title=title)
 
-    panel(axes[0, 0], sweep == "young", ds.young.values, "", "E [Pa]",
+    panel(axes[0, 0], sweep == "young", ds.young.values, label("E", "Pa"),
           "Young modulus (elastic pair, dt = 0.1 dt_crit)")
-    panel(axes[0, 1], sweep == "radius", ds.radius.values, "", "r [m]", "Particle radius")
+    panel(axes[0, 1], sweep == "radius", ds.radius.values, label("r", "m"), "Particle radius")
     ax = axes[0, 2]
     for motion, marker in (("axial", "o"), ("bending", "s"), ("torsion", "^"), ("length", "D")):
         m = (sweep == "ratio") & (ds.motion.values == motion)
         q = ds.ratio.values[m]
         ax.loglog(q, ds.observed.values[m], marker, label=f"{motion}")
         ax.loglog(q, ds.bound.values[m], "_", ms=12, color=ax.lines[-1].get_color())
-    ax.set(xlabel="bond radius / particle radius", ylabel="relative error",
+    ax.set(xlabel=label("bond radius / particle radius", "1"), ylabel=error,
            title="Radius ratio (marks: observed, dashes: bound)")
-    ax.legend(fontsize=7)
+    ax.legend()
     ax = axes[1, 0]
     viscous = sweep == "viscosity"
     taus = np.unique(ds.tau_ratio.values[viscous])  # inf sorts last
@@ -837,28 +841,28 @@ def _plot(out, ds):
         ax.semilogy(x, ds.bound.values[m], "_", ms=12, color=ax.lines[-1].get_color())
     ax.set_xticks(range(len(taus)), [f"{t:.0e}" if np.isfinite(t) else "inf" for t in taus],
                   rotation=45, fontsize=7)
-    ax.set(xlabel=r"$\tau / dt$", ylabel="relative error",
+    ax.set(xlabel=label(r"$\tau / dt$", "1"), ylabel=error,
            title="Maxwell viscosity (marks: observed, dashes: bound)")
-    ax.legend(fontsize=7)
+    ax.legend()
     ax = axes[1, 1]
     k = ds.long_step.values
     ax.loglog(k[1:], np.maximum(ds.long_error.values[1:], 1e-17), ".", ms=3, label="observed")
     ax.loglog(k[1:], ds.long_bound.values[1:], "k-", label="bound")
     ax.loglog(k[1:], ds.long_estimate.values[1:], "--", color="0.5", label="estimate")
-    ax.set(xlabel="step", ylabel="relative error",
+    ax.set(xlabel=label("step", "1"), ylabel=error,
            title=f"Long run, elastic pair: {ds.attrs['long_steps']:.0e} steps in "
                  f"{ds.attrs['long_wall_time_s']:.0f} s")
-    ax.legend(fontsize=7)
+    ax.legend()
     ax = axes[1, 2]
     a = ds.attrs
     ax.plot(k, ds.long_half_step_energy.values, ".", ms=2, label="half-step energy / H")
     for level in (a["long_band_theory_low"], a["long_band_theory_high"]):
         ax.axhline(level, color="k", lw=1)
-    ax.set(xlabel="step", ylabel="E_k / H",
+    ax.set(xlabel=label("step", "1"), ylabel=label("$E_k / H$", "1"),
            title=f"Half-step energy in 1 / (1 +- dt w0 / 2)\nmodified energy drift "
                  f"{a['long_modified_energy_drift']:.1e}")
     for ax in axes.flat[:2]:
-        ax.legend(fontsize=7)
+        ax.legend()
     fig.suptitle("Stress tests: observed error against the exact answer and its round-off "
-                 "bound", fontsize=11)
+                 "bound")
     save(fig, out, "stress.png")

@@ -8,9 +8,14 @@ Everything reads the ``xarray.Dataset`` a :class:`systems.Recorder` returned
 recorded. The constants (the particle ``radius``, the bond ends ``i``, ``j``
 and the bond ``radius``) come from the tables the scene was built from, passed
 as ``particles`` and ``bonds``, or from the Dataset itself: :func:`with_geometry`
-adds them once, as ``radius`` (particle,), ``i``, ``j`` and ``bond_radius``
-(bond,), so that a NetCDF file written from it renders on its own (``viscobond
-render RUN.nc``). Recorded columns of those names (timed or not) serve as well.
+(:func:`studies.analysis.with_geometry`, also importable from here) adds them
+once, as ``radius`` (particle,), ``i``, ``j`` and ``bond_radius`` (bond,), so
+that a NetCDF file written from it renders on its own (``viscobond render
+RUN.nc``); the studies write their files so. Recorded columns of those names
+(timed or not) serve as well. A file that stacks several runs along a
+dimension of ``position`` besides (time, particle, xyz), such as
+``compare_laws.nc`` (``law``) or a sweep's ``sweep.nc`` (``case``), renders
+one of them, chosen with ``select`` (``--select law=Maxwell-exponential``).
 
 Off-screen rendering needs no display: the VTK wheels (>= 9.4) pick an EGL or
 OSMesa render window at run time when there is no X server; where no
@@ -28,6 +33,7 @@ import numpy as np
 import xarray as xr
 
 from studies import analysis
+from studies.analysis import with_geometry  # noqa: F401  (documented as visual.with_geometry)
 
 if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
     # without it VTK first tries X, warns "bad X server connection", then falls back
@@ -40,40 +46,11 @@ import pyvista as pv  # noqa: E402
 QUANTITIES = {"normal_stress": ("normal stress", "Pa"), "sigma": ("sigma", "Pa"),
               "tau": ("tau", "Pa"), "strain": ("axial strain", "1"),
               "intact": ("", "")}
+#: What ``colour="auto"`` colours the bonds by: the first of these the run
+#: allows (the stresses need the four bond force and moment variables, the
+#: strain ``distance_init`` and ``length_init``).
+AUTO_COLOURS = ("normal_stress", "strain", "intact", "bond_radius")
 _PARTICLE_VARIABLES = ("velocity", "angular_velocity")
-
-
-def with_geometry(ds, particles, bonds=None):
-    """``ds`` with the scene's constants added as untimed variables:
-    ``radius`` (particle,) [m], and with ``bonds`` ``i``, ``j``,
-    ``bond_radius``, ``distance_init`` and ``length_init`` (bond,) [m], so
-    that the Dataset (and a NetCDF file written from it) can be rendered and
-    exported on its own.
-
-    Examples
-    --------
-    >>> from types import SimpleNamespace
-    >>> ds = xr.Dataset(coords={"time": [0.0]})
-    >>> p = SimpleNamespace(radius=np.array([1.0, 2.0]))
-    >>> b = SimpleNamespace(i=np.array([0]), j=np.array([1]), radius=np.array([0.5]))
-    >>> sorted(with_geometry(ds, p, b).data_vars)
-    ['bond_radius', 'i', 'j', 'radius']
-    """
-    out = ds.copy()
-    out["radius"] = ("particle", np.asarray(particles.radius, dtype=np.float64),
-                     {"units": "m", "long_name": "sphere radius"})
-    if bonds is not None:
-        out["i"] = ("bond", np.asarray(bonds.i, dtype=np.int64), {"long_name": "first particle"})
-        out["j"] = ("bond", np.asarray(bonds.j, dtype=np.int64),
-                    {"long_name": "second particle"})
-        out["bond_radius"] = ("bond", np.asarray(bonds.radius, dtype=np.float64),
-                              {"units": "m", "long_name": "bond radius"})
-        for name, doc in (("distance_init", "centre distance at creation"),
-                          ("length_init", "bond length at creation")):
-            if hasattr(bonds, name):
-                out[name] = ("bond", np.asarray(getattr(bonds, name), dtype=np.float64),
-                             {"units": "m", "long_name": doc})
-    return out
 
 
 def geometry(ds, particles=None, bonds=None):
@@ -153,7 +130,7 @@ def bond_mesh(ds, index, geom=None, bonds=None):
     return mesh
 
 
-def export_vtk(ds, folder, name="run", particles=None, bonds=None):
+def export_vtk(ds, folder, name="run", particles=None, bonds=None, select=None):
     """Write the run as a VTK time series for ParaView: per sample
     ``NAME_particles_KKKK.vtp`` (see :func:`particle_mesh`) and
     ``NAME_bonds_KKKK.vtp`` (see :func:`bond_mesh`), collected by
@@ -165,6 +142,8 @@ def export_vtk(ds, folder, name="run", particles=None, bonds=None):
         The recorded run, or its NetCDF file.
     folder : str or PathLike
         Output folder (created).
+    select : dict, optional
+        The run to export from a file of several (see :func:`select_run`).
 
     Returns
     -------
@@ -172,7 +151,7 @@ def export_vtk(ds, folder, name="run", particles=None, bonds=None):
         ``particles`` and ``bonds``: the paths of the two ``.pvd`` files
         (``bonds`` None for a run without bonds).
     """
-    ds = _open(ds)
+    ds = _open(ds, select)
     geom = geometry(ds, particles, bonds)
     os.makedirs(folder, exist_ok=True)
     kinds = {"particles": lambda k: particle_mesh(ds, k, geom)}
@@ -193,15 +172,17 @@ def export_vtk(ds, folder, name="run", particles=None, bonds=None):
     return written
 
 
-def scene_plotter(ds, index=-1, colour="normal_stress", particles=None, bonds=None,
+def scene_plotter(ds, index=-1, colour="auto", particles=None, bonds=None,
                   window_size=(800, 600), camera=None, clim=None, bounds=None,
-                  particle_colour="lightgrey", particle_opacity=0.35, plotter=None):
+                  particle_colour="lightgrey", particle_opacity=0.35, plotter=None,
+                  select=None):
     """An off-screen ``pyvista.Plotter`` showing sample ``index``: the
     particles as spheres of their radii (translucent, so that the bonds inside
     touching spheres show), the bonds as tubes of their radii coloured by
-    ``colour`` (a key of :data:`QUANTITIES` or a recorded bond variable, None
-    for no bonds) with a scalar bar in its units; ``"intact"`` shows intact
-    bonds blue and broken ones red, any other quantity hides the broken bonds.
+    ``colour`` (a key of :data:`QUANTITIES` or a recorded bond variable;
+    ``"auto"``: the first of :data:`AUTO_COLOURS` the run allows; None for no
+    bonds) with a scalar bar in its units; ``"intact"`` shows intact bonds
+    blue and broken ones red, any other quantity hides the broken bonds.
 
     Parameters
     ----------
@@ -215,10 +196,13 @@ def scene_plotter(ds, index=-1, colour="normal_stress", particles=None, bonds=No
         Box the default camera frames (default: the particles of this sample).
     plotter : pyvista.Plotter, optional
         Draw into this one (cleared first) instead of a new one.
+    select : dict, optional
+        The run to draw from a file of several (see :func:`select_run`).
     """
-    ds = _open(ds)
+    ds = _open(ds, select)
     geom = geometry(ds, particles, bonds)
     index = index % ds.sizes["time"]
+    colour = _colour(ds, index, geom, bonds, colour)
     if plotter is None:
         plotter = pv.Plotter(off_screen=True, window_size=list(window_size))
     else:  # keep the lights: Plotter.clear() would remove them
@@ -246,8 +230,8 @@ def scene_plotter(ds, index=-1, colour="normal_stress", particles=None, bonds=No
     return plotter
 
 
-def render(ds, out=".", times=None, name="scene", colour="normal_stress", particles=None,
-           bonds=None, movie=None, window_size=(800, 600), fps=10):
+def render(ds, out=".", times=None, name="scene", colour="auto", particles=None,
+           bonds=None, movie=None, window_size=(800, 600), fps=10, select=None):
     """Render samples of a run to numbered PNGs (and a movie) off-screen.
 
     Parameters
@@ -258,9 +242,13 @@ def render(ds, out=".", times=None, name="scene", colour="normal_stress", partic
         Output folder (created).
     times : None, "all", or sequence of float
         Which samples: the last (default), all, or the nearest to each time [s].
+    colour : str or None
+        What the bonds are coloured by (see :func:`scene_plotter`).
     movie : str, optional
-        File name in ``out`` of an animation of the frames: ``.gif`` (imageio,
-        Pillow) or ``.mp4`` (imageio with the ``imageio-ffmpeg`` package).
+        File name in ``out`` of an animation of the frames: ``.gif`` or
+        ``.mp4`` (see :func:`animate`).
+    select : dict, optional
+        The run to render from a file of several (see :func:`select_run`).
 
     Returns
     -------
@@ -271,9 +259,10 @@ def render(ds, out=".", times=None, name="scene", colour="normal_stress", partic
     the colour range from all rendered samples, the frame from all their
     particle positions.
     """
-    ds = _open(ds)
+    ds = _open(ds, select)
     geom = geometry(ds, particles, bonds)
     indices = _indices(ds, times)
+    colour = _colour(ds, indices[0], geom, bonds, colour)
     os.makedirs(out, exist_ok=True)
     box = _bounds(ds.position.values[indices].reshape(-1, 3), np.tile(geom.radius, len(indices)))
     clim = _series_clim(ds, indices, geom, bonds, colour)
@@ -292,20 +281,87 @@ def render(ds, out=".", times=None, name="scene", colour="normal_stress", partic
 
 
 def animate(frames, path, fps=10):
-    """Join PNG frames into an animated GIF (looping) or an MP4 at ``path``."""
+    """Join PNG frames (of one size) into a movie at ``path``: an animated
+    GIF (looping) or an H.264 MP4 (imageio's ffmpeg plugin, the
+    ``imageio-ffmpeg`` package), ``fps`` frames per second.
+
+    H.264 in the yuv420p pixel format that players expect works on blocks of
+    16 pixels, so ffmpeg pads the MP4's frames with white to a multiple of 16
+    (800 x 600 becomes 800 x 608) rather than stretching them.
+    """
     import imageio.v3 as iio
 
+    kind = os.path.splitext(str(path))[1].lower()
+    if kind not in (".gif", ".mp4"):
+        raise ValueError(f"studies.visual: a movie is a .gif or an .mp4, not {path!r}")
     images = np.stack([iio.imread(f)[..., :3] for f in frames])
-    if str(path).lower().endswith(".gif"):
+    if kind == ".gif":
         iio.imwrite(path, images, duration=1000.0 / fps, loop=0)
     else:
-        try:
-            import imageio_ffmpeg  # noqa: F401
-        except ImportError:
-            raise ImportError("studies.visual: an MP4 needs the imageio-ffmpeg package "
-                              "(pip install imageio-ffmpeg); or write a .gif") from None
-        iio.imwrite(path, images, fps=fps, codec="libx264", macro_block_size=16)
+        iio.imwrite(path, images, plugin="FFMPEG", fps=fps, codec="libx264",
+                    pixelformat="yuv420p", macro_block_size=1,
+                    output_params=["-vf", "pad=ceil(iw/16)*16:ceil(ih/16)*16:color=white"])
     return str(path)
+
+
+def select_run(ds, select=None):
+    """One run of a Dataset that holds several along dimensions of
+    ``position`` besides (time, particle, xyz): ``compare_laws.nc`` stacks
+    its laws along ``law``, a sweep its cases along ``case``.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+    select : dict, optional
+        Dimension -> a label of its coordinate (converted to the
+        coordinate's type, so that strings from the command line do), or an
+        index where the dimension has no coordinate. A dimension of length
+        one needs no entry.
+
+    Examples
+    --------
+    >>> ds = xr.Dataset({"position": (("law", "time", "particle", "xyz"),
+    ...                               np.arange(12.0).reshape(2, 1, 2, 3))},
+    ...                 coords={"law": ["Elastic", "Maxwell"], "time": [0.0]})
+    >>> select_run(ds, {"law": "Maxwell"}).position.values[0, 1].tolist()
+    [9.0, 10.0, 11.0]
+    """
+    select = dict(select or {})
+    if "position" not in ds:
+        raise KeyError("studies.visual: the Dataset has no 'position'; record it "
+                       "(Recorder(..., 'position', ...))")
+    for dim in select:
+        if dim not in ds.dims:
+            raise KeyError(f"studies.visual: cannot select {dim!r}: the Dataset has no such "
+                           f"dimension (it has {', '.join(map(str, ds.dims))})")
+    for dim in ds.position.dims:
+        if dim in ("time", "particle", "xyz") or dim in select:
+            continue
+        if ds.sizes[dim] != 1:
+            values = ds[dim].values.tolist() if dim in ds.coords else range(ds.sizes[dim])
+            shown = ", ".join(map(str, list(values)[:8])) + (", ..." if len(values) > 8 else "")
+            raise ValueError(f"studies.visual: the file holds {ds.sizes[dim]} runs along "
+                             f"{dim!r} ({shown}); choose one with select={{{dim!r}: VALUE}} "
+                             f"(viscobond render --select {dim}=VALUE)")
+        ds = ds.isel({dim: 0})
+    for dim, value in select.items():
+        if dim in ds.indexes:
+            kind = ds.indexes[dim].dtype
+            label = str(value) if kind.kind in "OSU" else np.asarray(value).astype(kind)[()]
+            ds = ds.sel({dim: label})
+        else:
+            ds = ds.isel({dim: int(value)})
+    return ds
+
+
+def _colour(ds, index, geom, bonds, colour):
+    """``colour``, with "auto" resolved on sample ``index`` (None without bonds)."""
+    if colour != "auto":
+        return colour
+    if not geom.i.size:
+        return None
+    mesh = bond_mesh(ds, index, geom, bonds)
+    return next(c for c in AUTO_COLOURS if c in mesh.cell_data)
 
 
 def _add_bonds(plotter, mesh, colour, clim):
@@ -453,8 +509,8 @@ def _vtk_array(values):
     return values.astype(np.uint8) if values.dtype == np.bool_ else values
 
 
-def _open(ds):
-    if isinstance(ds, xr.Dataset):
-        return ds
-    with xr.open_dataset(ds) as disk:
-        return disk.load()
+def _open(ds, select=None):
+    if not isinstance(ds, xr.Dataset):
+        with xr.open_dataset(ds) as disk:
+            ds = disk.load()
+    return select_run(ds, select)

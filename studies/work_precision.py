@@ -196,7 +196,7 @@ from scipy.linalg import expm, matrix_balance
 from components import Bonds, Particles
 from engine import NonFiniteError, Scene, critical_timestep, default_pipeline, every
 from studies.analysis import bond_stiffness
-from studies.plotting import figure, save
+from studies.plotting import figure, label_axes, save, style
 from systems import PointLoad, Recorder
 from systems.bond_laws import Maxwell
 
@@ -812,6 +812,7 @@ def _summary(ds):
           "error at its coarsest dt), <x: at most x; nan orders: exact to round-off")
 
 
+@style()
 def _plot(out, ds):
     fig, axes = figure(nrows=2, ncols=2, figsize=(12, 9.5))
     colours = {"explicit": "tab:red", "exponential": "tab:blue", "trapezoidal": "tab:green"}
@@ -824,8 +825,8 @@ def _plot(out, ds):
             e, t = d.error.sel(variant=v).values, d.run_time_s.sel(variant=v).values
             st = d.stable.sel(variant=v).values.astype(bool)
             order = float(d.order.sel(variant=v))
-            label = f"{v} (order {order:.2f})" if math.isfinite(order) else f"{v} (exact)"
-            ax.loglog(t[st], e[st], marker=markers[v], color=colours[v], label=label)
+            name = f"{v} (order {order:.2f})" if math.isfinite(order) else f"{v} (exact)"
+            ax.loglog(t[st], e[st], marker=markers[v], color=colours[v], label=name)
             if (~st).any():
                 # a run that blew up has no time: its steps at the curve's cost per step
                 per_step = np.median(t[st] / d.steps.values[st])
@@ -835,12 +836,11 @@ def _plot(out, ds):
                 for xi, ri in zip(x[~st], ds.dt_ratio.values[~st]):
                     ax.annotate(f"dt/dt_crit={ri:.2g}", (xi, top), textcoords="offset points",
                                 xytext=(6, -4), fontsize=7, color="red")
-        ax.set(xlabel="stepping time [s]", ylabel="max-norm error / scale",
-               ylim=(bottom / 3, top * 3), title=ds.attrs[p + "_title"])
+        label_axes(ax, x=d.run_time_s, y=("max-norm error / scale", "1"))
+        ax.set(ylim=(bottom / 3, top * 3), title=ds.attrs[p + "_title"])
         ax.xaxis.set_minor_formatter(NullFormatter())
-        ax.grid(True, which="major", alpha=0.3)
-        ax.legend(fontsize=7, loc="lower left")
+        ax.legend(loc="lower left")
     r = ds.dt_ratio.values
     fig.suptitle("Work-precision of the Maxwell bond's relaxation updates with leapfrog: "
-                 f"dt / dt_crit = {r[0]:g} ... {r[-1]:.2g}", fontsize=11)
+                 f"dt / dt_crit = {r[0]:g} ... {r[-1]:.2g}")
     save(fig, out, "work_precision.png")

@@ -11,6 +11,8 @@ import pytest
 import xarray as xr
 
 import studies
+from conftest import run_study_cli
+from engine.cli import main
 from studies import cantilever as cl
 
 N_BONDS, LOAD = 4, 5e-6
@@ -101,10 +103,20 @@ def test_registered():
     assert studies.DEMO == "cantilever"
 
 
-def test_run_smoke(tmp_path, capsys):
-    ds = cl.run(out=tmp_path, smoke=True)
-    assert "creep rate" in capsys.readouterr().out
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory, saved_plots):
+    """One smoke run through the command line; (folder, returned Dataset,
+    stdout, the saved figures' axis labels)."""
+    out = tmp_path_factory.mktemp("cantilever")
+    ds, printed = run_study_cli("cantilever", out)
+    return out, ds, printed, saved_plots
+
+
+def test_run_smoke(smoke):
+    tmp_path, ds, printed, plots = smoke
+    assert "creep rate" in printed
     assert (tmp_path / "cantilever.png").stat().st_size > 1000
+    plots.assert_units("cantilever.png")
     with xr.open_dataset(tmp_path / "cantilever.nc") as nc:
         assert nc.sizes["particle"] == N_BONDS + 1 and nc.sizes["bond"] == N_BONDS
         assert nc.sizes["time"] == ds.sizes["time"]
@@ -122,3 +134,39 @@ def test_run_smoke(tmp_path, capsys):
                                                                      abs=1e-9)
     assert float(ds.attrs["static_deflection_m"]) == pytest.approx(
         cl.static_deflection(N_BONDS, LOAD), rel=1e-12)
+
+
+def test_written_file_renders_with_its_geometry(smoke, capsys):
+    """``viscobond render cantilever.nc`` on the study's file alone: the
+    geometry in it is the chain's, and the default colour is the normal
+    stress (every bond force and moment is recorded), the bonds' stresses
+    those of studies.analysis."""
+    import imageio.v3 as iio
+
+    from studies import analysis, visual
+
+    out, ds, _, _ = smoke
+    scene = cl.build()
+    with xr.open_dataset(out / "cantilever.nc") as nc:
+        np.testing.assert_array_equal(nc.radius.values, scene.particles.radius)
+        np.testing.assert_array_equal(np.c_[nc.i.values, nc.j.values],
+                                      np.c_[scene.bonds.i, scene.bonds.j])
+        np.testing.assert_array_equal(nc.length_init.values, scene.bonds.length_init)
+        np.testing.assert_array_equal(nc.bond_radius.values, scene.bonds.radius)
+        mesh = visual.bond_mesh(nc.load(), -1)
+        stress = analysis.bond_stress(nc, scene.bonds)
+    np.testing.assert_allclose(mesh.cell_data["sigma"], stress.sigma.values[-1], rtol=1e-12)
+    assert np.all(stress.sigma.values[-1] > 0)
+    capsys.readouterr()
+    assert main(["render", str(out / "cantilever.nc"), "--time", "0", "1e9", "--out",
+                 str(out / "render"), "--size", "320", "240"]) == 0
+    printed = capsys.readouterr().out.split()
+    last = ds.sizes["time"] - 1
+    assert [p.rsplit("/", 1)[-1] for p in printed] == [
+        "cantilever_0000.png", f"cantilever_{last:04d}.png"]
+    image = iio.imread(out / "render" / f"cantilever_{last:04d}.png")
+    assert image.shape[:2] == (240, 320)
+    assert (image[..., :3] < 250).any(axis=-1).mean() > 0.02  # something drawn
+    plotter = visual.scene_plotter(out / "cantilever.nc", window_size=(160, 120))
+    assert list(plotter.scalar_bars.keys()) == ["normal stress [Pa]"]
+    plotter.close()

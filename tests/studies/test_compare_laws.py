@@ -16,6 +16,7 @@ from scipy.linalg import expm as scipy_expm
 import studies
 import systems.bond_laws as bond_laws
 from conftest import run_study_cli
+from engine.cli import main
 from studies import compare_laws as cl
 from systems.bond_laws.base import RELAXATION, BondLaw
 
@@ -160,7 +161,7 @@ def test_quasi_static_creep_is_the_textbook_one():
 
 # -- the smoke run ------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def smoke(tmp_path_factory):
+def smoke(tmp_path_factory, saved_plots):
     """One smoke run through the command line; (folder, returned Dataset, stdout)."""
     out = tmp_path_factory.mktemp("compare_laws")
     ds, printed = run_study_cli("compare-laws", out)
@@ -169,6 +170,10 @@ def smoke(tmp_path_factory):
 
 def test_registered():
     assert studies.STUDIES["compare-laws"] is cl.run
+
+
+def test_plot_axes_carry_units(smoke, saved_plots):
+    saved_plots.assert_units("compare_laws.png")
 
 
 def test_smoke_writes_netcdf_and_png_with_every_law(smoke):
@@ -234,3 +239,26 @@ def test_smoke_maxwell_relaxation_is_the_exponential(smoke):
     want = np.where(t <= ramp, k * v * tau * (1 - np.exp(-t / tau)),
                     peak * np.exp(-(t - ramp) / tau))
     assert np.abs(F - want).max() <= 1e-12 * peak
+
+
+def test_smoke_file_renders_one_law(smoke, capsys):
+    """The file stacks the laws' creep tests: their positions (law, time,
+    particle, xyz) and the pair's geometry, so ``viscobond render
+    compare_laws.nc --select law=NAME`` draws one, its bond coloured by the
+    strain, which is the recorded elongation over L_init."""
+    from studies import visual
+
+    out, ds, _ = smoke
+    with xr.open_dataset(out / "compare_laws.nc") as nc:
+        assert nc.position.dims == ("law", "time", "particle", "xyz")
+        run = visual.select_run(nc.load(), {"law": "Maxwell-exponential"})
+    strain = visual.bond_mesh(run, -1).cell_data["strain"]
+    np.testing.assert_allclose(strain * run.length_init.values,
+                               ds.creep_elongation.sel(law="Maxwell-exponential")[-1],
+                               rtol=1e-14)
+    capsys.readouterr()
+    assert main(["render", str(out / "compare_laws.nc"), "--select", "law=Maxwell-exponential",
+                 "--out", str(out / "render"), "--size", "160", "120"]) == 0
+    printed = capsys.readouterr().out.split()
+    assert printed[-1].endswith(f"compare_laws_law-Maxwell-exponential_"
+                                f"{ds.sizes['time'] - 1:04d}.png")

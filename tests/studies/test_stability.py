@@ -38,7 +38,7 @@ def reference_boundary(relaxation, tau_ratio):
 
 
 @pytest.fixture(scope="module")
-def smoke(tmp_path_factory):
+def smoke(tmp_path_factory, saved_plots):
     """One smoke run through the command line; (folder, returned Dataset, stdout)."""
     out = tmp_path_factory.mktemp("stability")
     ds, printed = run_study_cli("stability", out)
@@ -47,6 +47,10 @@ def smoke(tmp_path_factory):
 
 def test_registered():
     assert studies.STUDIES["stability"] is stability.run
+
+
+def test_plot_axes_carry_units(smoke, saved_plots):
+    saved_plots.assert_units("stability.png")
 
 
 def test_smoke_writes_netcdf_and_png(smoke):

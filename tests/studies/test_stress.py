@@ -27,7 +27,7 @@ EPS = np.finfo(float).eps
 
 
 @pytest.fixture(scope="module")
-def smoke(tmp_path_factory):
+def smoke(tmp_path_factory, saved_plots):
     """One smoke run through the command line; (folder, returned Dataset, stdout)."""
     out = tmp_path_factory.mktemp("stress")
     ds, printed = run_study_cli("stress", out)
@@ -43,6 +43,10 @@ def cases(ds, **selection):
 
 def test_registered():
     assert studies.STUDIES["stress"] is stress.run
+
+
+def test_plot_axes_carry_units(smoke, saved_plots):
+    saved_plots.assert_units("stress.png")
 
 
 def test_smoke_writes_netcdf_and_png(smoke):

@@ -141,3 +141,60 @@ def test_missing_geometry_is_named():
     ds = recorded()[0].drop_vars(["length_init", "distance_init"])
     with pytest.raises(KeyError, match="cannot colour by 'strain'"):
         visual.render(ds, colour="strain")
+
+
+def test_render_writes_an_mp4_of_every_frame(tmp_path):
+    """H.264 wants frames of whole 16-pixel blocks: an odd size is padded
+    with white, not stretched, and the picture survives the lossy codec."""
+    import imageio.v3 as iio
+
+    ds, _ = recorded()
+    paths = visual.render(ds, tmp_path, times="all", name="run", colour="sigma",
+                          movie="run.mp4", window_size=(321, 241), fps=5)
+    assert paths[-1].endswith("run.mp4")
+    frames = iio.imread(paths[-1])
+    assert frames.shape == (3, 256, 336, 3)
+    for k, png in enumerate(paths[:-1]):
+        image = iio.imread(png)[..., :3].astype(float)
+        assert image.shape[:2] == (241, 321)
+        assert np.abs(frames[k, :241, :321] - image).mean() < 4.0
+    assert frames[:, 244:, :].min() >= 250 and frames[:, :, 324:].min() >= 250
+    with pytest.raises(ValueError, match=r"\.gif or an \.mp4"):
+        visual.animate(paths[:1], tmp_path / "run.avi")
+
+
+def test_auto_colour_is_the_first_the_run_allows():
+    ds, bonds = recorded()
+    cases = [(ds, "normal stress [Pa]"),
+             (ds.drop_vars("moment_normal"), "axial strain [1]"),
+             (ds.drop_vars(["moment_normal", "length_init"]), "")]
+    for data, title in cases:
+        plotter = visual.scene_plotter(data, 1, window_size=(160, 120))
+        assert list(plotter.scalar_bars.keys()) == [title]  # "" is the intact/broken bar
+        plotter.close()
+
+
+def test_select_one_run_of_a_stacked_file(tmp_path, capsys):
+    """A file with runs stacked along a dimension (compare_laws.nc's law):
+    --select picks one by its label; without it the choices are named; a
+    dimension of length one (a sweep's case file) needs no choice."""
+    ds, _ = recorded()
+    moved = ds.assign(position=ds.position + np.array([0.0, 10.0, 0.0]))
+    stacked = xr.concat([ds, moved], dim="law", data_vars="different", compat="equals")
+    stacked = stacked.assign_coords(law=["Elastic", "Maxwell-exponential"])
+    assert stacked.position.dims == ("law", "time", "particle", "xyz")
+    assert stacked.radius.dims == ("particle",)
+    stacked.to_netcdf(tmp_path / "laws.nc")
+    with xr.open_dataset(tmp_path / "laws.nc") as disk:
+        picked = visual.select_run(disk.load(), {"law": "Maxwell-exponential"})
+    np.testing.assert_array_equal(picked.position.values, moved.position.values)
+    with pytest.raises(SystemExit, match=r"2 runs along 'law' \(Elastic, Maxwell-exponential\)"):
+        main(["render", str(tmp_path / "laws.nc"), "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="no such dimension"):
+        main(["render", str(tmp_path / "laws.nc"), "--select", "case=0"])
+    capsys.readouterr()
+    assert main(["render", str(tmp_path / "laws.nc"), "--select", "law=Maxwell-exponential",
+                 "--out", str(tmp_path / "out"), "--size", "160", "120"]) == 0
+    assert capsys.readouterr().out.split()[-1].endswith("laws_law-Maxwell-exponential_0002.png")
+    single = visual.select_run(ds.expand_dims(case=["3f2a"]))
+    assert single.position.dims == ("time", "particle", "xyz")

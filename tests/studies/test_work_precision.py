@@ -34,7 +34,7 @@ ORDER_TOL = 0.1
 
 
 @pytest.fixture(scope="module")
-def smoke(tmp_path_factory):
+def smoke(tmp_path_factory, saved_plots):
     """One smoke run through the command line; (folder, returned Dataset, stdout)."""
     out = tmp_path_factory.mktemp("work_precision")
     ds, printed = run_study_cli("work-precision", out)
@@ -43,6 +43,10 @@ def smoke(tmp_path_factory):
 
 def test_registered():
     assert studies.STUDIES["work-precision"] is wp.run
+
+
+def test_plot_axes_carry_units(smoke, saved_plots):
+    saved_plots.assert_units("work_precision.png")
 
 
 def test_smoke_writes_netcdf_and_png_matching_the_dataset(smoke):
