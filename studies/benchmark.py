@@ -29,7 +29,8 @@ share of the step (scene.timings; what the run spends outside the
 systems, its loop and the systems' start and stop, is the :data:`LOOP`
 share; ``run_overhead_s`` is that start and stop alone, a ``run(steps=0)``);
 the tables' bytes per bond and
-per particle (every column, plus the fused pass's scratch per bond).
+per particle (every column, plus the fused pass's scratch per bond; its
+fixed per-thread chunk scratch apart).
 
 Once per run: the scaling exponent, the least-squares slope of
 log(step_s) against log(bonds) over the sizes with 1e4 <= bonds <= 1.1e6
@@ -79,7 +80,7 @@ import xarray as xr
 from engine import default_pipeline
 from studies import peers
 from studies.numpy_reference import STATE, NumpyStep
-from studies.plotting import figure, save
+from studies.plotting import figure, label, save, style
 from systems.bond_laws import Maxwell
 
 SIZES = (10, 16, 30, 50, 70)
@@ -148,16 +149,17 @@ def table_bytes(table):
 
 
 def fused_pass(s):
-    """(the plan's fused system or None, the bytes of its scratch arrays)."""
+    """(the plan's fused system or None, the bytes of its scratch arrays that
+    grow with the bonds, the bytes of its fixed per-thread scratch)."""
     plan = s.plan(show=False)
     fused = [a for a in plan.active if getattr(a, "members", None)]
     if not fused:
-        return None, 0
+        return None, 0, 0
     f = fused[0]
     f.start(s, plan)
-    scratch = f.nbytes
+    scratch, fixed = f.nbytes, f.fixed_nbytes
     f.stop(s)
-    return f, scratch
+    return f, scratch, fixed
 
 
 def measure(n, chunk_s, repeats):
@@ -178,13 +180,14 @@ def measure(n, chunk_s, repeats):
     wall = steps_timed(s, chunk, 1, profile=True)[0] * chunk
     timings = dict(s.timings)
     timings[LOOP] = max(wall - sum(timings.values()), 0.0)
-    fused, scratch = fused_pass(s)
+    fused, scratch, fixed = fused_pass(s)
     nb, npart = len(s.bonds), len(s.particles)
     plan = s.plan(show=False)
     return dict(n=n, bonds=nb, particles=npart, build_s=build, setup_s=setup, first_s=first,
                 chunk=chunk, per_run=per_run, per_step=per_step, step_s=float(np.median(per_step)),
                 shares={k: v / wall for k, v in timings.items()},
                 bond_bytes=(table_bytes(s.bonds) + scratch) / nb, scratch_bytes=scratch / nb,
+                fixed_bytes=fixed,
                 particle_bytes=table_bytes(s.particles) / npart,
                 fused=repr(fused) if fused is not None else "", plan=str(plan),
                 active=[repr(a) for a in plan.active],
@@ -333,14 +336,14 @@ def run_peers(n, steps, energy, skip=None):
     difference to ``energy``); none is run when ``skip`` (the status given)."""
     found = peers.available() if skip is None else {}
     rows = {k: [] for k in ("status", "version", "rate", "wall", "threads", "energy", "diff")}
-    for label, peer, threads in PEERS:
+    for name, peer, threads in PEERS:
         result, status = None, "ok"
         if skip is not None:
             status = skip
         elif not found[peer]:
             status = "not installed"
         else:
-            print(f"benchmark: {label} at {n}^3, {steps} steps", file=sys.stderr)
+            print(f"benchmark: {name} at {n}^3, {steps} steps", file=sys.stderr)
             try:
                 result = (peers.run_yade(n, steps, threads=threads) if peer == "yade"
                           else peers.run_lammps(n, steps, ranks=threads))
@@ -374,8 +377,10 @@ def run(out=".", smoke=False):
     checks), ``first_steps_s`` (the first WARM steps: kernel load), ``chunk_steps``,
     ``run_overhead_s``,
     ``step_s`` (median wall time per step), ``bond_updates_per_s``,
-    ``bytes_per_bond`` (every Bonds column plus the fused pass's scratch),
-    ``scratch_bytes_per_bond``, ``bytes_per_particle``; (size, repeat)
+    ``bytes_per_bond`` (every Bonds column plus the fused pass's scratch
+    arrays that grow with the bonds), ``scratch_bytes_per_bond``,
+    ``fixed_scratch_bytes`` (its per-thread chunk scratch, the same at every
+    size), ``bytes_per_particle``; (size, repeat)
     ``step_s_repeats``; (size, system) ``share`` (of the profiled step's wall
     time, summing to 1 with :data:`LOOP`); (quantity,)
     ``numpy_relative_difference``; (peer,) ``peer_status``, ``peer_version``,
@@ -484,6 +489,7 @@ def _dataset(rows, numpy_diffs, table):
          "bytes_per_bond": var("bond_bytes", "every Bonds column + fused scratch, per bond",
                                "B"),
          "scratch_bytes_per_bond": var("scratch_bytes", "fused pass scratch per bond", "B"),
+         "fixed_scratch_bytes": var("fixed_bytes", "fused pass per-thread chunk scratch", "B"),
          "bytes_per_particle": var("particle_bytes", "every Particles column, per particle",
                                    "B"),
          "share": (("size", "system"), share,
@@ -576,6 +582,7 @@ def _summary(ds):
           f"{a['viscobond_over_yade_best']:.2f}, / numpy = {a['viscobond_over_numpy']:.1f}")
 
 
+@style()
 def _plot(out, ds):
     fig, axes = figure(nrows=1, ncols=3, figsize=(16, 4.8))
     a = ds.attrs
@@ -594,17 +601,18 @@ def _plot(out, ds):
         rate = float(ds.peer_bond_updates_per_s[k])
         if math.isfinite(rate):
             ax.loglog([at], [rate], marker, label=str(ds.peer.values[k]))
-    ax.set(xlabel="bonds", ylabel="bond updates per second",
+    ax.set(xlabel=label("bonds", "1"), ylabel=label("bond updates per second", "1/s"),
            title=f"Rate (peers and numpy at {n}$^3$)")
-    ax.legend(fontsize=7)
+    ax.legend()
     ax = axes[1]
     ax.loglog(bonds, ds.step_s, "o", color="tab:blue", label="viscobond (median)")
     lo, hi = a["scaling_fit_bonds_min"], a["scaling_fit_bonds_max"]
     x = np.geomspace(lo, hi, 20)
     ax.loglog(x, np.exp(a["scaling_offset"]) * x ** a["scaling_exponent"], "k--",
               label=f"fit: slope {a['scaling_exponent']:.3f}")
-    ax.set(xlabel="bonds", ylabel="wall time per step [s]", title="Time per step")
-    ax.legend(fontsize=8)
+    ax.set(xlabel=label("bonds", "1"), ylabel=label("wall time per step", "s"),
+           title="Time per step")
+    ax.legend()
     ax = axes[2]
     bottom = np.zeros(ds.sizes["size"])
     labels = [f"{int(s)}$^3$" for s in ds["size"].values]
@@ -612,10 +620,11 @@ def _plot(out, ds):
         v = ds.share.sel(system=system).values
         ax.bar(labels, v, bottom=bottom, label=_short(str(system)))
         bottom += v
-    ax.set(ylabel="share of the step", ylim=(0, 1.05),
+    ax.set(xlabel=label("block size", "spheres"), ylabel=label("share of the step", "1"),
+           ylim=(0, 1.05),
            title=f"Where the step goes (neighbour search systems: "
                  f"{a['neighbour_search_systems']})")
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2)
     fig.suptitle(f"Bonded block: {a['law']}, eta = inf, breakage on; dt {a['dt_s']:g} s; "
-                 f"{a['machine_cpus']} CPUs", fontsize=10)
+                 f"{a['machine_cpus']} CPUs")
     save(fig, out, "benchmark.png")

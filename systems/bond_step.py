@@ -117,9 +117,14 @@ class BondStep(System):
 
     @property
     def nbytes(self) -> int:
-        """Bytes of the pass's scratch arrays (after start)."""
-        arrays = [*self._blocks, self._coefficients[0], *self._scratch] if self._blocks else []
+        """Bytes of the pass's scratch arrays that grow with the bonds (after start)."""
+        arrays = [*self._blocks, self._coefficients[0]] if self._blocks else []
         return sum(a.nbytes for a in arrays if isinstance(a, np.ndarray))
+
+    @property
+    def fixed_nbytes(self) -> int:
+        """Bytes of its per-thread chunk scratch, whatever the number of bonds."""
+        return sum(a.nbytes for a in self._scratch) if self._blocks else 0
 
     def stop(self, scene):
         """Refresh ``bonds.length`` (a function of the positions) for whoever

@@ -19,11 +19,15 @@ AGREE = 1e-12
 
 
 @pytest.fixture(scope="module")
-def smoke(tmp_path_factory):
+def smoke(tmp_path_factory, saved_plots):
     """One smoke run through the command line; (folder, returned Dataset, stdout)."""
     out = tmp_path_factory.mktemp("benchmark")
     ds, printed = run_study_cli("benchmark", out)
     return out, ds, printed
+
+
+def test_plot_axes_have_units(smoke, saved_plots):
+    saved_plots.assert_units("benchmark.png")
 
 
 def test_registered():
