@@ -13,10 +13,18 @@ class Bonds(Table):
     """Solid cylindrical bonds: one row per bond, between particles ``i`` and ``j``.
 
     Material data are columns, so every bond may differ and every bond law
-    reads the same table. The four state vectors are the actions of the bond
-    on particle ``i`` (SPEC.md). Bonds are never deleted: breakage clears
-    ``intact`` and stamps ``broken_time``; the state vectors keep the values
-    they had when the bond broke, and a broken bond transmits nothing.
+    reads the same table. Besides each column's own check, the rows must
+    bond two different particles, at most once, with a bond radius no larger
+    than either particle's, and relaxation times viscosity / young and
+    viscosity / G (G = young / (2 (1 + poisson))) that are normal floats > 0
+    (a viscosity so small that they underflow would make the bond relax in
+    no time): checked by the constructors (:meth:`add_pairs`), and before
+    every run (against the particles as they are then, however the columns
+    were changed). The four state
+    vectors are the actions of the bond on particle ``i`` (SPEC.md). Bonds
+    are never deleted: breakage clears ``intact`` and stamps
+    ``broken_time``; the state vectors keep the values they had when the
+    bond broke, and a broken bond transmits nothing.
 
     The kinematic work columns (``length``, ``frame_rotation`` and the four
     ``increment_*``) are written every step by :class:`systems.BondKinematics`.
@@ -38,8 +46,10 @@ class Bonds(Table):
 
     name = "bonds"
     schema = (
-        Column("i", dtype=np.int64, doc="first particle", check="nonnegative"),
-        Column("j", dtype=np.int64, doc="second particle", check="nonnegative"),
+        Column("i", dtype=np.int64, doc="first particle", check="nonnegative",
+               refers="particles"),
+        Column("j", dtype=np.int64, doc="second particle", check="nonnegative",
+               refers="particles"),
         Column("radius", unit="m", doc="bond radius", check="positive"),
         Column("young", unit="Pa", doc="Young modulus", check="positive"),
         Column("poisson", doc="Poisson ratio", check="poisson"),
@@ -104,8 +114,10 @@ class Bonds(Table):
         Options as for :meth:`add_pairs`."""
         from systems.kernels.neighbour_search import pairs_within_gap
 
-        if not np.isfinite(tolerance):
-            raise TableError(f"Bonds.add_within_gap: tolerance must be finite, got {tolerance}")
+        if not (isinstance(tolerance, (int, float, np.floating, np.integer))
+                and not isinstance(tolerance, bool) and np.isfinite(tolerance)):
+            raise TableError(f"Bonds.add_within_gap: tolerance must be a finite number [m], "
+                             f"got {tolerance!r}")
         pairs = pairs_within_gap(particles.position, particles.radius, float(tolerance))
         return self.add_pairs(particles, pairs, **options)
 
@@ -160,7 +172,10 @@ class Bonds(Table):
         if (radius is None) == (radius_ratio is None):
             raise TableError("Bonds.add_pairs: give exactly one of radius and radius_ratio")
         if radius is None:
-            ratio = self._validated("radius", radius_ratio, len(i))
+            try:
+                ratio = self._validated("radius", radius_ratio, len(i))
+            except TableError as err:  # name what the user gave
+                raise TableError(str(err).replace("Bonds.radius", "Bonds.radius_ratio")) from None
             rb = ratio * np.minimum(r1, r2)
         else:
             rb = self._validated("radius", radius, len(i))
@@ -184,10 +199,74 @@ class Bonds(Table):
         kelvin = {name: v for name, v in (("kelvin_young", kelvin_young),
                                           ("kelvin_viscosity", kelvin_viscosity))
                   if np.any(np.asarray(v) != np.inf)}  # else the lazy default: no memory
+        _relaxation_times(*(self._validated(name, value, len(i)) for name, value in (
+            ("viscosity", viscosity), ("young", young), ("poisson", poisson))), len(self))
         return self.add(i=i, j=j, radius=rb, young=young, poisson=poisson,
                         viscosity=viscosity, sigma_max=sigma_max, tau_max=tau_max,
                         length_init=length_init, distance_init=d, normal=rc / d[:, None],
                         **kelvin)
+
+    # -- consistency (see Table.validate) ------------------------------------------
+    def _check_tables(self, tables):
+        """Each bond joins two different particles, no two bonds the same
+        ones, no bond is thicker than either of its particles (as they are
+        now), and the relaxation times are normal floats."""
+        i, j = self.i, self.j
+        bad = np.flatnonzero(i == j)
+        if bad.size:
+            b = bad[0]
+            raise TableError(f"Bonds.j: bond {b} bonds particle {i[b]} to itself "
+                             f"(i = j = {i[b]})")
+        n = len(tables["particles"])
+        lo, hi = np.minimum(i, j), np.maximum(i, j)
+        key = np.multiply(lo, n, out=np.empty_like(lo))
+        key += hi
+        # bonds built by from_gap come sorted: then one comparison pass suffices
+        if not np.all(key[1:] > key[:-1]):
+            order = np.argsort(key, kind="stable")
+            same = np.flatnonzero(key[order][1:] == key[order][:-1])
+            if same.size:
+                a, b = sorted(order[same[0]:same[0] + 2])
+                raise TableError(f"Bonds.i, Bonds.j: bonds {a} and {b} both bond particles "
+                                 f"({lo[a]}, {hi[a]}): particles are bonded twice")
+        r = tables["particles"].radius
+        rb = self.radius
+        if rb.max() > r.min():  # else no bond can be too thick
+            smaller = np.minimum(r[i], r[j])
+            bad = np.flatnonzero(rb > smaller)
+            if bad.size:
+                b = bad[0]
+                raise TableError(f"Bonds.radius: bond {b} has radius {rb[b]}, larger than the "
+                                 f"smaller radius {smaller[b]} of its particles ({i[b]}, "
+                                 f"{j[b]}) (were the particles changed after the bonds were "
+                                 f"made?)")
+        _relaxation_times(self.viscosity, self.young, self.poisson, 0)
+
+
+def _relaxation_times(viscosity, young, poisson, first):
+    """TableError for the first bond whose relaxation time, viscosity /
+    young or viscosity / G (G = young / (2 (1 + poisson))), is 0 or
+    subnormal (viscosity inf: elastic). The Kelvin arm's rates are
+    Burgers.check's."""
+    tiny = np.finfo(np.float64).tiny
+    if not len(viscosity) or viscosity.min() == np.inf:
+        return
+    with np.errstate(all="ignore"):
+        # the shortest time there could be first: nearly every table passes here
+        if viscosity.min() / young.max() * min(1.0, 2 * (1 + poisson.min())) > 4 * tiny:
+            return
+        normal = viscosity / young
+        tangential = normal * (2 * (1 + poisson))
+    bad = np.flatnonzero((normal < tiny) | (tangential < tiny))
+    if bad.size:
+        b = bad[0]
+        time, kind = ((tangential[b], "viscosity / G") if tangential[b] < normal[b]
+                      else (normal[b], "viscosity / young"))
+        raise TableError(
+            f"Bonds.viscosity: bond {first + b} has viscosity {float(viscosity[b])!r} Pa s and "
+            f"young {float(young[b])!r} Pa: its relaxation time {kind} = {float(time)!r} s is "
+            f"zero or subnormal (below {float(tiny)!r} s), so the bond would relax in no time; "
+            f"give a larger viscosity (inf: no viscous flow)")
 
 
 def bond_length(distance, r1, r2, rb):

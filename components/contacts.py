@@ -22,8 +22,10 @@ class Contacts(Table):
     #: What the last build saw (positions, capacity, build count), or None.
     build = None
     schema = (
-        Column("i", dtype=np.int64, doc="first particle", check="nonnegative"),
-        Column("j", dtype=np.int64, doc="second particle", check="nonnegative"),
+        Column("i", dtype=np.int64, doc="first particle", check="nonnegative",
+               refers="particles"),
+        Column("j", dtype=np.int64, doc="second particle", check="nonnegative",
+               refers="particles"),
         _HISTORY,
         _OVERLAP,
         Column("force", shape=(3,), unit="N", doc="contact force on particle i"),
@@ -35,8 +37,9 @@ class WallContacts(Table):
 
     name = "wall_contacts"
     schema = (
-        Column("wall", dtype=np.int64, doc="wall", check="nonnegative"),
-        Column("particle", dtype=np.int64, doc="particle", check="nonnegative"),
+        Column("wall", dtype=np.int64, doc="wall", check="nonnegative", refers="walls"),
+        Column("particle", dtype=np.int64, doc="particle", check="nonnegative",
+               refers="particles"),
         _HISTORY,
         _OVERLAP,
         Column("force", shape=(3,), unit="N", doc="contact force on the particle"),
@@ -61,7 +64,7 @@ class Walls(Table):
     name = "walls"
     schema = (
         Column("point", shape=(3,), unit="m", doc="a point of the plane", check="finite"),
-        Column("normal", shape=(3,), doc="unit normal towards the particles", check="finite"),
+        Column("normal", shape=(3,), doc="unit normal towards the particles", check="unit"),
         Column("velocity", shape=(3,), unit="m s-1", default=0.0, check="finite",
                doc="prescribed velocity"),
         Column("force", shape=(3,), unit="N", default=0.0, accumulator=True,
@@ -70,8 +73,24 @@ class Walls(Table):
 
     def add(self, point, normal, **columns) -> range:
         """Append walls; ``normal`` is normalised."""
-        n = np.atleast_2d(np.asarray(normal, dtype=np.float64))
-        size = np.linalg.norm(n, axis=1, keepdims=True)
-        if not np.all(size > 0) or not np.all(np.isfinite(size)):
-            raise TableError(f"Walls.normal: must be a finite non-zero vector, got {normal!r}")
-        return Table.add(self, point=point, normal=n / size, **columns)
+        return Table.add(self, point=point, normal=_unit(normal), **columns)
+
+    def set(self, name, values) -> None:
+        """Overwrite a column; a ``normal`` is normalised, as in :meth:`add`."""
+        Table.set(self, name, _unit(values) if name == "normal" else values)
+
+
+def _unit(normal):
+    """``normal`` (3,) or (n, 3) scaled to unit length; TableError unless it
+    is finite and non-zero."""
+    try:
+        n = np.asarray(normal, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TableError(f"Walls.normal: expected 3-vectors, got {normal!r}") from None
+    if n.ndim not in (1, 2) or n.shape[-1] != 3:
+        raise TableError(f"Walls.normal: expected shape (3,) or (n, 3), got {n.shape}")
+    with np.errstate(over="ignore", invalid="ignore"):
+        size = np.linalg.norm(n, axis=-1, keepdims=True)
+    if not np.all(size > 0) or not np.all(np.isfinite(size)):
+        raise TableError(f"Walls.normal: must be a finite non-zero vector, got {normal!r}")
+    return n / size

@@ -15,6 +15,8 @@ class Particles(Table):
     position to the current one. A particle with ``fixed_translation``
     (``fixed_rotation``) keeps its velocity (angular velocity) whatever the
     forces: zero for a clamp, any other value for a prescribed motion.
+    ``mass`` and ``inertia`` are derived when the particles are added; a
+    radius or density set later leaves them as they are (set them too).
 
     Examples
     --------
@@ -54,20 +56,22 @@ class Particles(Table):
             prescribed_velocity=None, prescribed_angular_velocity=None, **columns):
         """Append spheres; return the range of their indices.
 
-        Give ``density`` or ``mass`` (the other is derived from the sphere's
-        volume); ``inertia`` defaults to the solid sphere's 2/5 m r^2.
-        ``prescribed_velocity`` sets ``velocity`` and ``fixed_translation``
-        together (likewise ``prescribed_angular_velocity``).
+        Give ``density`` or ``mass``, not both (the other is derived from the
+        sphere's volume); ``inertia`` defaults to the solid sphere's
+        2/5 m r^2. ``prescribed_velocity`` sets ``velocity`` and
+        ``fixed_translation`` together (likewise
+        ``prescribed_angular_velocity``); giving either of those columns as
+        well is an error.
         """
         for value, velocity, flag in (
             (prescribed_velocity, "velocity", "fixed_translation"),
             (prescribed_angular_velocity, "angular_velocity", "fixed_rotation"),
         ):
             if value is not None:
-                if velocity in columns:
-                    raise TableError(
-                        f"Particles.add: give {velocity} or prescribed_{velocity}, not both"
-                    )
+                for name in (velocity, flag):
+                    if name in columns:
+                        raise TableError(f"Particles.add: give {name} or "
+                                         f"prescribed_{velocity}, not both")
                 columns[velocity] = value
                 columns[flag] = True
         columns.update(position=position, radius=radius)
@@ -75,11 +79,13 @@ class Particles(Table):
         n = self._count({**columns, **given})
         r = self._validated("radius", radius, n)
         volume = 4.0 / 3.0 * np.pi * r**3
+        if len(given) != 1:
+            # both would be stored as given, and disagree unless the user got them right
+            raise TableError("Particles.add: give density or mass (the other is derived), "
+                             f"got {'both' if given else 'neither'}")
         if mass is None:
-            if density is None:
-                raise TableError("Particles.add: give density or mass")
             mass = self._validated("density", density, n) * volume
-        elif density is None:
+        else:
             density = self._validated("mass", mass, n) / volume
         if inertia is None:
             inertia = 0.4 * self._validated("mass", mass, n) * r**2

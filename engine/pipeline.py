@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 
 class PipelineError(ValueError):
     """The pipeline cannot run as written; raised before any step."""
@@ -78,15 +80,50 @@ def _grouped(refs) -> str:
     return "; ".join(f"{t}: {', '.join(c)}" for t, c in tables.items())
 
 
+def flag(where: str, value) -> bool:
+    """``value`` as a bool option named ``where`` ("Maxwell.relax_moments");
+    TypeError for anything but True or False (``bool("no")`` is True)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{where}: expected True or False, got {value!r}")
+    return bool(value)
+
+
+def number(where: str, value) -> float:
+    """``value`` as a float option named ``where``; TypeError for anything
+    but a real number (a bool, a string, an array). Ranges are the caller's."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+            value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{where}: expected a number, got {value!r}")
+    return float(value)
+
+
 def check(pipeline, tables) -> Plan:
     """Check ``pipeline`` (a list of systems) against ``tables`` (name -> Table).
 
-    Systems whose tables are absent or empty are dropped. Among those that
-    run, it is an error to read a column that holds no value before a system
-    writes it, to read an accumulated column (+=) before a later system adds
-    into it, to have two writers of one column, to reference an unknown table
-    or column, or to have two systems that advance time.
+    Every entry must be a System instance with a Trigger (TypeError
+    otherwise: a class where an instance was meant, ``BondForce`` for
+    ``BondForce(law)``). Systems whose tables are absent or empty are
+    dropped. Among those that run, it is an error to read a column that
+    holds no value before a system writes it, to read an accumulated column
+    (+=) before a later system adds into it, to have two writers of one
+    column, to reference an unknown table or column, or to have two systems
+    that advance time (PipelineError). Then every table a running system
+    uses is validated (:meth:`engine.table.Table.validate`: TableError for a
+    value changed in place past its check, a bond to a particle that no
+    longer exists, ...), but those a running system rebuilds itself (a
+    neighbour list). All before any step.
     """
+    from engine.system import System
+    from engine.triggers import Trigger
+
+    for k, s in enumerate(pipeline):
+        if not isinstance(s, System):
+            hint = (f" (a class: did you mean {s.__name__}(...)?)"
+                    if isinstance(s, type) else "")
+            raise TypeError(f"pipeline[{k}]: expected a System, got {s!r}{hint}")
+        if not isinstance(s.trigger, Trigger):
+            raise TypeError(f"pipeline[{k}] {s!r}: trigger must be a Trigger (every(n), "
+                            f"every_time(t), at_steps(...)), got {s.trigger!r}")
     rows = []
     for s in pipeline:
         reason = s.skip_reason(tables)
@@ -130,4 +167,25 @@ def check(pipeline, tables) -> Plan:
     advancing = [s for s in active if s.advances_time]
     if len(advancing) > 1:
         raise PipelineError(f"two systems advance time: {advancing[0]!r} and {advancing[1]!r}")
+    validate(active, tables)
     return Plan(rows)
+
+
+def validate(active, tables) -> None:
+    """Validate every table that a system of ``active`` uses (requires,
+    reads, writes or accumulates), but those one of them restructures (it
+    rebuilds their rows before using them), against the scene's ``tables``:
+    :meth:`engine.table.Table.validate`, TableError on the first bad value."""
+    used, rebuilt, written = set(), set(), set()
+    for s in active:
+        used.update(s.requires)
+        used.update(ref.partition(".")[0] for ref in (*s.reads, *s.writes, *s.accumulates))
+        rebuilt.update(s.restructures)
+        written.update(s.writes)
+    names = [name for name in tables if name in used - rebuilt]
+    # a table indexed by others (particles) first: its own errors are the cause
+    for name in sorted(names, key=lambda n: any(c.refers for c in tables[n].schema)):
+        # state the systems write every step (bond forces, ...) is left to their
+        # own non-finite checks: re-checking it would cost a step's memory traffic
+        tables[name].validate(tables, skip={ref.partition(".")[2] for ref in written
+                                            if ref.startswith(name + ".")})

@@ -5,6 +5,20 @@ whose columns are described by a schema (:class:`Column`): name, dtype, per-row
 shape, unit and doc. Rows are appended in bulk from numpy arrays and every
 value is validated on the way in, so bad input fails before any step runs with
 a message that names the column, the row and the value.
+
+Validation happens when rows are added (:meth:`Table.add`: each column's
+own check, shape and dtype; a table's constructor such as
+``Bonds.add_pairs`` checks its rows in full), when a column is set
+(:meth:`Table.set`, also ``table.column = values``: its own check), and
+before every run (:meth:`Table.validate`, called by the pipeline check):
+every check again, which catches what changed in place
+(``bonds.young[3] = -1``), and what involves several columns or tables, in
+the state they have then, whatever order they were set in (a relaxation
+time from two columns, a bond to a particle that no longer exists).
+Errors: :class:`TableError` (a ValueError) for bad table data, wrong
+shapes, dtypes and unknown columns; ValueError for a bad option value of a
+system or law; TypeError for an option of the wrong type (a non-bool flag,
+a law that is not a law object).
 """
 
 from __future__ import annotations
@@ -35,6 +49,12 @@ def _poisson(values):
     return np.isfinite(values) & (values > -1) & (values < 0.5)
 
 
+def _unit(values):
+    with np.errstate(over="ignore", invalid="ignore"):
+        size = np.linalg.norm(values, axis=-1)
+    return np.isfinite(values).all(axis=-1) & (np.abs(size - 1) <= 1e-12)
+
+
 #: Named value checks a column may declare: name -> (predicate, description).
 CHECKS: dict[str, tuple[Callable[[np.ndarray], np.ndarray], str]] = {
     "finite": (_finite, "finite"),
@@ -42,6 +62,26 @@ CHECKS: dict[str, tuple[Callable[[np.ndarray], np.ndarray], str]] = {
     "nonnegative": (_nonnegative, "finite and >= 0"),
     "positive_or_inf": (_positive_or_inf, "> 0 (inf allowed)"),
     "poisson": (_poisson, "in (-1, 0.5)"),
+    "unit": (_unit, "a finite unit vector"),
+}
+
+
+def _sum_finite(a) -> bool:
+    # nan or inf anywhere makes the sum non-finite; a sum that overflows is
+    # checked in full
+    with np.errstate(over="ignore", invalid="ignore"):
+        return bool(np.isfinite(a.sum()))
+
+
+#: The same checks by whole-column reductions (one or two passes, no
+#: temporary arrays; np.min and np.max propagate nan), for the check before
+#: every run: False sends the column to the row-wise predicate of CHECKS.
+_FAST: dict[str, Callable[[np.ndarray], bool]] = {
+    "finite": _sum_finite,
+    "positive": lambda a: bool(a.min() > 0) and _sum_finite(a),
+    "nonnegative": lambda a: bool(a.min() >= 0) and (a.dtype.kind != "f" or _sum_finite(a)),
+    "positive_or_inf": lambda a: bool(a.min() > 0),
+    "poisson": lambda a: bool(a.min() > -1 and a.max() < 0.5),
 }
 
 
@@ -73,6 +113,9 @@ class Column:
         (a Burgers law's Kelvin arm, the unfused kinematics' work columns) is
         allocated, at its default, when first read, written or given to
         :meth:`Table.add`. A scene that never touches it never pays for it.
+    refers : str or None
+        The values are row indices of the table of this name (a bond's
+        particles): :meth:`Table.validate` checks 0 <= value < len(that table).
     """
 
     name: str
@@ -84,6 +127,7 @@ class Column:
     check: str | None = None
     accumulator: bool = False
     lazy: bool = False
+    refers: str | None = None
 
     def empty(self, n: int) -> np.ndarray:
         fill = self.default
@@ -131,10 +175,10 @@ class Table:
 
     def __init__(self):
         self._columns = {c.name: c for c in self.schema}
-        self._data = self._store()
         # work columns hold no value until a system writes them
         self.initialised = {c.name for c in self.schema if c.default is not None}
         self.version = 0
+        self._data = self._store()  # last: from here on, no new public attributes
 
     def _store(self) -> _Store:
         store = _Store(self)
@@ -175,6 +219,12 @@ class Table:
     def __setattr__(self, name, value):
         if "_data" in self.__dict__ and name in self.__dict__["_columns"]:
             self.set(name, value)
+        elif ("_data" in self.__dict__ and not name.startswith("_")
+              and name not in self.__dict__ and not hasattr(type(self), name)):
+            # a misspelt column (bonds.viscocity = ...) must not become an attribute
+            raise TableError(f"{type(self).__name__} has no column {name!r}"
+                             f"{_suggestion(name, self._columns)}; columns: "
+                             f"{', '.join(self._columns)}")
         else:
             super().__setattr__(name, value)
 
@@ -186,13 +236,14 @@ class Table:
             return self._columns[name]
         except KeyError:
             raise TableError(
-                f"{type(self).__name__} has no column {name!r}; columns: "
-                f"{', '.join(self._columns)}"
+                f"{type(self).__name__} has no column {name!r}"
+                f"{_suggestion(name, self._columns)}; columns: {', '.join(self._columns)}"
             ) from None
 
     def set(self, name: str, values) -> None:
         """Overwrite a whole column (validated like :meth:`add`)."""
-        self._data[name][...] = self._validated(name, values, len(self))
+        a = self._validated(name, values, len(self))
+        self._data[name][...] = a
         self.initialised.add(name)
         self.version += 1
 
@@ -222,11 +273,13 @@ class Table:
 
     def replace(self, **columns) -> range:
         """Replace every row by new ones (a structural change, for the engine
-        and for systems that declare the table in ``restructures``)."""
+        and for systems that declare the table in ``restructures``). The
+        columns are taken as they are (:meth:`Table.add`, not a subclass's
+        constructor-like ``add``)."""
         old = self._data
         self._data = self._store()
         try:
-            return self.add(**columns)
+            return Table.add(self, **columns)
         except Exception:
             self._data = old
             raise
@@ -235,7 +288,7 @@ class Table:
         counts = {}
         for name, values in columns.items():
             c = self.column(name)
-            a = np.asarray(values)
+            a = _array(f"{type(self).__name__}.{name}", values)
             if a.ndim > len(c.shape):
                 counts[name] = a.shape[0]
         if not counts:
@@ -250,12 +303,13 @@ class Table:
     def _validated(self, name: str, values, n: int) -> np.ndarray:
         c = self.column(name)
         where = f"{type(self).__name__}.{name}"
-        a = np.asarray(values)
+        a = _array(where, values)
         target = np.dtype(c.dtype)
         integral = a.dtype.kind in "biu" or (
-            a.dtype.kind == "f" and np.array_equal(a, np.round(a))
+            a.dtype.kind == "f" and np.array_equal(a, np.round(a))  # inf: out of range below
         )
-        exact = a.dtype.kind in "biuf" and (
+        # a bool is no number: True for a modulus or an index is a typo
+        exact = a.dtype.kind in "biuf" and (a.dtype.kind != "b" or target.kind == "b") and (
             target.kind == "f"
             or integral and (target.kind != "b" or np.isin(a, (0, 1)).all())
         )
@@ -264,6 +318,17 @@ class Table:
                 f"{where}: expected {target.name} values, got "
                 f"{np.ravel(np.asarray(values, dtype=object))[:3].tolist()}"
             )
+        if target.kind in "iu" and a.size and (a.min() < np.iinfo(target).min
+                                              or a.max() > np.iinfo(target).max):
+            raise TableError(f"{where}: expected {target.name} values, got "
+                             f"{(a.min() if a.min() < 0 else a.max()).item()!r} (out of "
+                             f"range)")
+        # a row's own shape exactly (or a scalar for every entry): (n, 1) is
+        # no 3-vector per row, however numpy would broadcast it
+        k = len(c.shape)
+        if a.ndim and (a.ndim > k + 1 or a.ndim < k or a.shape[a.ndim - k:] != c.shape):
+            raise TableError(f"{where}: expected shape {(n, *c.shape)} (rows x {c.shape}), "
+                             f"got {np.shape(values)}")
         a = a.astype(target)
         try:
             a = np.broadcast_to(a, (n, *c.shape)).copy()
@@ -273,12 +338,71 @@ class Table:
                 f"got {np.shape(values)}"
             ) from None
         if c.check is not None:
-            ok, what = CHECKS[c.check]
-            good = ok(a)
-            good = good.all(axis=tuple(range(1, good.ndim)))
-            if not good.all():
-                row = int(np.flatnonzero(~good)[0])
-                raise TableError(
-                    f"{where}: must be {what}; row {row} has {a[row].tolist()}"
-                )
+            self._refuse(c, a)
         return a
+
+    def _refuse(self, column, a):
+        """Raise TableError for the first row of ``a`` that fails the check
+        of ``column``; nothing if every row passes."""
+        good = CHECKS[column.check][0](a)
+        good = good.all(axis=tuple(range(1, good.ndim)))
+        if not good.all():
+            row = int(np.flatnonzero(~good)[0])
+            raise TableError(f"{type(self).__name__}.{column.name}: must be "
+                             f"{CHECKS[column.check][1]}; row {row} has {a[row].tolist()}")
+
+    # -- consistency -----------------------------------------------------------
+    def _check_tables(self, tables) -> None:
+        """Raise TableError where a row's columns disagree with each other,
+        with other rows or with the other tables (``tables``: name -> Table);
+        a subclass hook of :meth:`validate` (the default has none)."""
+
+    def validate(self, tables, skip=()) -> None:
+        """Check the whole table before a run (the pipeline check calls it
+        for every table a running system uses): every column holding values
+        against its check again (values may have been changed in place, past
+        :meth:`set`), the columns that index another table (``refers``)
+        against its length, and what involves several columns, rows or
+        tables (:meth:`_check_tables`). Raises TableError naming the column,
+        the row and the value. Columns named in ``skip`` get no value check
+        (those the running systems overwrite and check themselves)."""
+        if len(self) == 0:
+            return
+        for c in self.schema:
+            if c.name not in self._data or c.name not in self.initialised:
+                continue
+            if c.name in skip and c.refers is None:
+                continue
+            a = self._data[c.name]
+            if c.refers is not None:  # an integer index: its range is its check too
+                target = tables.get(c.refers)
+                if target is None:
+                    raise TableError(f"{type(self).__name__}.{c.name}: refers to the "
+                                     f"{c.refers} table, which the scene does not have")
+                lo, hi = a.min(), a.max()
+                if lo < 0 and c.check is not None:
+                    self._refuse(c, a)
+                if lo < 0 or hi >= len(target):
+                    row = int(np.flatnonzero((a < 0) | (a >= len(target)))[0])
+                    raise TableError(
+                        f"{type(self).__name__}.{c.name}: row {row} has {a[row]}, but the "
+                        f"{c.refers} table has only rows 0..{len(target) - 1} (was it changed "
+                        f"after these rows were made?)")
+            elif c.check is not None and not (c.check in _FAST and _FAST[c.check](a)):
+                self._refuse(c, a)
+        self._check_tables(tables)
+
+
+def _array(where, values) -> np.ndarray:
+    try:
+        return np.asarray(values)
+    except ValueError:  # ragged nested lists
+        raise TableError(f"{where}: expected an array of rows, got {str(values)[:80]}") from None
+
+
+def _suggestion(name, names) -> str:
+    """' (did you mean ...?)' for the closest of ``names``, or ''."""
+    import difflib
+
+    close = difflib.get_close_matches(name, names, n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from engine.pipeline import flag
 from engine.system import System
 from systems.kernels.bond_breakage import breakage
 from systems.kernels.bond_force import apply_bond_loads
@@ -35,7 +36,7 @@ class BondBreakage(System):
 
     def __init__(self, consider_breakage: bool = True, trigger=None):
         super().__init__(trigger)
-        self.consider_breakage = bool(consider_breakage)
+        self.consider_breakage = flag("BondBreakage.consider_breakage", consider_breakage)
         self._broke = np.zeros(0, dtype=np.bool_)
 
     def skip_reason(self, tables):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from engine.system import System
+from systems.bond_laws.base import BondLaw
 from systems.kernels.bond_force import apply_bond_loads
 
 _NONE = np.zeros(0, dtype=np.bool_)
@@ -29,6 +30,10 @@ class BondForce(System):
 
     def __init__(self, law, trigger=None):
         super().__init__(trigger)
+        if not isinstance(law, BondLaw):
+            hint = f" (a class: did you mean {law.__name__}()?)" if isinstance(law, type) else ""
+            raise TypeError(f"BondForce.law: expected a bond law such as Maxwell(), got "
+                            f"{law!r}{hint}")
         self.law = law
         self.reads = tuple(dict.fromkeys((*law.reads, "particles.position", "bonds.i",
                                           "bonds.j", "bonds.intact")))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from engine.system import System
+from systems.contact_laws import ContactLaw
 from systems.kernels.contact_laws import particle_contacts, wall_contacts
 
 
@@ -30,6 +31,10 @@ class ContactForce(System):
 
     def __init__(self, law, trigger=None):
         super().__init__(trigger)
+        if not isinstance(law, ContactLaw):
+            hint = f" (a class: did you mean {law.__name__}(...)?)" if isinstance(law, type) else ""
+            raise TypeError(f"ContactForce.law: expected a contact law such as "
+                            f"HertzMindlin(young=..., poisson=...), got {law!r}{hint}")
         self.law = law
         self.reads = (*self._PARTICLES, "contacts.i", "contacts.j")
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import math
 
+from engine.pipeline import number
 from systems.kernels.contact_laws import impact_damping
 
 # solving the impact takes a fraction of a second; laws are built often
@@ -14,14 +15,25 @@ HERTZ, LINEAR = 0, 1
 
 
 def _coefficient(name, value, lo, hi, hi_open=False):
-    ok = lo <= value < hi if hi_open else lo <= value <= hi
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
+    x = number(name, value)
+    ok = lo <= x < hi if hi_open else lo <= x <= hi
+    if not (math.isfinite(x) and ok):
         bound = f"[{lo}, {hi})" if hi_open else f"[{lo}, {hi}]"
         raise ValueError(f"{name}: must be in {bound}, got {value!r}")
-    return float(value)
+    return x
 
 
-class _ContactLaw:
+def _positive(name, value):
+    x = number(name, value)
+    if not (math.isfinite(x) and x > 0):
+        raise ValueError(f"{name}: must be finite and > 0, got {value!r}")
+    return x
+
+
+class ContactLaw:
+    """What the contact laws share: restitution, friction, rolling friction
+    and the kernel arguments (ContactForce takes any of them)."""
+
     kind: int
     exponent: float
 
@@ -42,7 +54,7 @@ class _ContactLaw:
                 self.rolling_friction)
 
 
-class HertzMindlin(_ContactLaw):
+class HertzMindlin(ContactLaw):
     """Hertz normal force, Mindlin tangential spring with Coulomb friction,
     viscous damping from a coefficient of restitution, optional rolling
     friction; both spheres (and walls) of one material.
@@ -74,11 +86,11 @@ class HertzMindlin(_ContactLaw):
     exponent = 1.5
 
     def __init__(self, young, poisson, restitution=0.5, friction=0.5, rolling_friction=0.0):
-        if not (isinstance(young, (int, float)) and math.isfinite(young) and young > 0):
-            raise ValueError(f"HertzMindlin.young: must be finite and > 0, got {young!r}")
-        if not (isinstance(poisson, (int, float)) and -1 < poisson < 0.5):
+        young = _positive("HertzMindlin.young", young)
+        poisson = number("HertzMindlin.poisson", poisson)
+        if not -1 < poisson < 0.5:
             raise ValueError(f"HertzMindlin.poisson: must be in (-1, 0.5), got {poisson!r}")
-        self.young, self.poisson = float(young), float(poisson)
+        self.young, self.poisson = young, poisson
         shear = young / (2 * (1 + poisson))
         self.k_n = young / (2 * (1 - poisson**2))
         self.k_t = shear / (2 * (2 - poisson))
@@ -90,7 +102,7 @@ class HertzMindlin(_ContactLaw):
                 f"rolling_friction={self.rolling_friction!r})")
 
 
-class LinearSpringDashpot(_ContactLaw):
+class LinearSpringDashpot(ContactLaw):
     """Linear spring-dashpot (Cundall and Strack 1979): F_n = max(0, k_n d +
     c sqrt(m* k_n) dd/dt), tangential spring k_t with Coulomb friction and the
     dashpot c sqrt(m* k_t); c from the restitution of the clamped linear
@@ -105,12 +117,8 @@ class LinearSpringDashpot(_ContactLaw):
 
     def __init__(self, normal_stiffness, tangential_stiffness, restitution=0.5, friction=0.5,
                  rolling_friction=0.0):
-        for name, k in (("normal_stiffness", normal_stiffness),
-                        ("tangential_stiffness", tangential_stiffness)):
-            if not (isinstance(k, (int, float)) and math.isfinite(k) and k > 0):
-                raise ValueError(f"LinearSpringDashpot.{name}: must be finite and > 0, "
-                                 f"got {k!r}")
-        self.k_n, self.k_t = float(normal_stiffness), float(tangential_stiffness)
+        self.k_n = _positive("LinearSpringDashpot.normal_stiffness", normal_stiffness)
+        self.k_t = _positive("LinearSpringDashpot.tangential_stiffness", tangential_stiffness)
         super().__init__(restitution, friction, rolling_friction)
 
     def __repr__(self):

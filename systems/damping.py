@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from engine.pipeline import number
 from engine.system import System
 from systems.kernels.damping import local_damping
 
@@ -25,9 +26,9 @@ class LocalDamping(System):
 
     def __init__(self, coefficient: float, trigger=None):
         super().__init__(trigger)
-        if not 0 <= coefficient < 1:
+        self.coefficient = number("LocalDamping.coefficient", coefficient)
+        if not 0 <= self.coefficient < 1:
             raise ValueError(f"LocalDamping.coefficient: must be in [0, 1), got {coefficient!r}")
-        self.coefficient = float(coefficient)
 
     def run(self, view):
         p = view.particles

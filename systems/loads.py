@@ -9,7 +9,10 @@ from systems.kernels.leapfrog import add_weight
 
 
 def _vector(name, value):
-    v = np.asarray(value, dtype=np.float64)
+    try:
+        v = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):  # strings, ragged lists
+        v = np.full(0, np.nan)
     if v.shape != (3,) or not np.all(np.isfinite(v)):
         raise ValueError(f"{name}: expected a finite 3-vector, got {value!r}")
     return v
@@ -50,7 +53,12 @@ class PointLoad(System):
     def __init__(self, particles, force=(0.0, 0.0, 0.0), torque=(0.0, 0.0, 0.0),
                  trigger=None):
         super().__init__(trigger)
-        self.particles = np.atleast_1d(np.asarray(particles, dtype=np.int64))
+        index = np.atleast_1d(np.asarray(particles))
+        if index.ndim != 1 or index.size and index.dtype.kind not in "iu":
+            # np.asarray(..., dtype=int) would turn particle 4.5 into 4
+            raise TypeError(f"PointLoad.particles: expected a list of particle indices "
+                            f"(integers), got {particles!r}")
+        self.particles = index.astype(np.int64)
         self.force = _vector("PointLoad.force", force)
         self.torque = _vector("PointLoad.torque", torque)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from components.contacts import Contacts, WallContacts
+from engine.pipeline import flag, number
 from engine.system import System
 from systems.kernels.neighbour_search import max_displacement, verlet_pairs
 
@@ -57,10 +58,10 @@ class NeighbourSearch(System):
 
     def __init__(self, skin: float, include_bonded: bool = False, trigger=None):
         super().__init__(trigger)
-        if not (isinstance(skin, (int, float)) and np.isfinite(skin) and skin > 0):
+        self.skin = number("NeighbourSearch.skin", skin)
+        if not (np.isfinite(self.skin) and self.skin > 0):
             raise ValueError(f"NeighbourSearch.skin: must be finite and > 0, got {skin!r}")
-        self.skin = float(skin)
-        self.include_bonded = bool(include_bonded)
+        self.include_bonded = flag("NeighbourSearch.include_bonded", include_bonded)
 
     def skip_reason(self, tables):
         # what it reads depends on the tables the scene has

@@ -31,6 +31,10 @@ class BondLaw:
     state: tuple[str, ...] = STATE
     options: tuple[str, ...] = ()
 
+    def __init__(self):
+        """A law without options takes none (``Elastic(relaxation=...)`` is
+        a TypeError naming the keyword)."""
+
     def update(self, view) -> int:
         raise NotImplementedError
 
@@ -49,7 +53,7 @@ class BondLaw:
 def relaxation_mode(law: str, value: str, modes: dict = RELAXATION) -> int:
     """The kernel code of the relaxation update ``value`` among ``modes``
     (ValueError naming the law and the choices otherwise)."""
-    if value not in modes:
+    if not isinstance(value, str) or value not in modes:
         names = [repr(m) for m in modes]
         raise ValueError(f"{law}.relaxation: expected {', '.join(names[:-1])} or {names[-1]}, "
                          f"got {value!r}")

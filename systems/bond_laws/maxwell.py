@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from engine.pipeline import flag
 from systems.bond_laws.base import (
     KINEMATICS,
     MATERIAL,
@@ -53,7 +54,7 @@ class Maxwell(BondLaw):
     def __init__(self, relaxation: str = "explicit", relax_moments: bool = False):
         self._mode = relaxation_mode("Maxwell", relaxation, MAXWELL_RELAXATION)
         self.relaxation = relaxation
-        self.relax_moments = bool(relax_moments)
+        self.relax_moments = flag("Maxwell.relax_moments", relax_moments)
 
     def update(self, view) -> int:
         b = view.bonds
