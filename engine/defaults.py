@@ -40,6 +40,7 @@ def default_pipeline(scene, law=None, breakage=True, damping=0.0, gravity=None, 
     """
     from systems import (BondBreakage, BondForce, BondKinematics, ContactForce, Gravity,
                          Leapfrog, LocalDamping, NeighbourSearch, WallMotion)
+    from engine.pipeline import flag
     from systems.bond_laws import Maxwell
 
     pipeline = []
@@ -49,7 +50,7 @@ def default_pipeline(scene, law=None, breakage=True, damping=0.0, gravity=None, 
             skin = 0.2 * min(radii) if len(radii) else 1e-3
         pipeline += [NeighbourSearch(skin), ContactForce(contact)]
     pipeline += [BondKinematics(), BondForce(Maxwell() if law is None else law)]
-    if breakage:
+    if flag("default_pipeline.breakage", breakage):
         pipeline.append(BondBreakage())
     if gravity is not None:
         pipeline.append(Gravity(gravity))

@@ -471,3 +471,10 @@ def test_pipeline_errors_come_before_data_errors():
     scene.pipeline = [Leapfrog(), Gravity()]
     with pytest.raises(PipelineError, match="reads particles.force before Gravity"):
         scene.plan(show=False)
+
+
+def test_default_pipeline_breakage_must_be_a_bool():
+    from engine import Scene, default_pipeline
+
+    with pytest.raises(TypeError, match="default_pipeline.breakage: expected True or False"):
+        default_pipeline(Scene(), breakage="no")
