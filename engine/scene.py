@@ -9,6 +9,8 @@ from time import perf_counter
 import numpy as np
 from tqdm.auto import tqdm
 
+from engine import checkpoint as _checkpoint
+from engine.guard import Guard, likely_cause
 from engine.pipeline import Plan, check
 from engine.system import Clock, NonFiniteError, View
 from engine.table import Table
@@ -73,6 +75,19 @@ class Scene:
         """Time of the current state [s]."""
         return self.clock.time
 
+    def save(self, path) -> None:
+        """Write the scene's full state to the NetCDF file ``path``, atomically:
+        every stored column of every table, the clock, the seed and the
+        pipeline with whatever its systems keep between runs (see
+        :mod:`engine.checkpoint`). :meth:`load` gives it back; a loaded
+        scene run on with the same dt continues exactly as this one would."""
+        _checkpoint.save(self, path)
+
+    @classmethod
+    def load(cls, path) -> Scene:
+        """The scene saved in ``path`` by :meth:`save` (or a run's checkpoint)."""
+        return _checkpoint.load(path)
+
     def plan(self, show: bool = True) -> Plan:
         """Check the pipeline and return its :class:`~engine.pipeline.Plan`;
         print the table of systems, triggers, reads, writes and run/skipped
@@ -88,7 +103,9 @@ class Scene:
 
     def run(self, steps: int | None = None, until: float | None = None,
             dt: float | str | None = None, progress: bool | None = None, *,
-            safety: float = 0.5, insist: bool = False, profile: bool = False):
+            safety: float = 0.5, insist: bool = False, profile: bool = False,
+            guard: Guard | int | None = Guard(), checkpoint=None,
+            checkpoint_every: int | None = None):
         """Advance the scene by ``steps`` steps, or until its time reaches
         ``until``, with time step ``dt``.
 
@@ -107,9 +124,18 @@ class Scene:
                         if system.restructures and a table changed size:
                             rebuild every view          # e.g. a new neighbour list
                     if system.advances_time:          # the integrator
-                        step += 1; time = t0 + k dt  # later systems see the new state
-                if no system advances time: step += 1; time = t0 + k dt
+                        step += 1; time = t0 + (step - s0) dt   # later systems see it
+                if no system advances time: step += 1; time = t0 + (step - s0) dt
+                if step % guard.every == 0: guard.check(state)
+                if step % checkpoint_every == 0: guard.check(state); save(checkpoint)
+            if checkpoint: guard.check(state)
             for system in plan.active: system.stop(scene)   # also on errors
+            if checkpoint: save(checkpoint)
+
+        (s0, t0) is the clock's origin, the state where the present dt began
+        (:class:`engine.system.Clock`): a run continuing with the dt of the
+        last one, or of a loaded checkpoint, takes the times one long run
+        would.
 
         ``view.last_dt`` is the size of the step that led to the current state,
         0 at step 0: bond increments over it are zero there, and the leapfrog
@@ -121,6 +147,27 @@ class Scene:
         ``profile=True`` times every running system (and the zeroing of the
         accumulators, as "accumulators"): ``scene.timings`` then maps each
         to its seconds in this run.
+
+        ``guard`` (a :class:`engine.Guard`, or the number of steps between
+        its checks, or None for none) checks every ``guard.every`` steps that
+        the state is finite and, with its bounds set, has not run away
+        (:mod:`engine.guard`; the default, every 100 steps, costs under
+        0.1 % of the run). A run that
+        goes non-finite, here or in a kernel, raises NonFiniteError naming
+        the step, the particle or bond and, appended to the message, the
+        likely cause: dt above :func:`engine.critical_timestep` (estimated at
+        the positions where the run started), or explicit relaxation with
+        dt > tau for the bond named. ``err.dataset`` holds what the Recorders
+        recorded, and their files are complete up to it.
+
+        ``checkpoint`` (a path) is written with :meth:`save` whenever the
+        step index is a multiple of ``checkpoint_every`` (after the guard
+        has checked that state) and at the end of the run, never after an
+        error; each write replaces the last atomically, so a run killed at
+        any moment leaves a complete checkpoint of the last one written.
+        ``Scene.load(checkpoint).run(steps=..., dt=...)`` continues the run
+        bit for bit (give the same dt, or none: a scene that has run, or
+        was loaded, continues with its dt when ``dt`` is None).
 
         ``dt="auto"`` takes ``safety`` (0 < safety <= 1, default 0.5) times
         :func:`engine.timestep.critical_timestep` of the scene, an estimate
@@ -147,9 +194,18 @@ class Scene:
 
             dt = safety * float(critical_timestep(self))
             insist = True  # below the estimate, which is below the known-unstable bound
+        if dt is None and self.clock.dt > 0:
+            dt = self.clock.dt  # go on with the step of the last run or the checkpoint
         if dt is None or not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"Scene.run: dt must be a finite number > 0, got {dt!r}")
         dt = float(dt)
+        guard = Guard.of(guard)
+        if checkpoint is None and checkpoint_every is not None:
+            raise ValueError("Scene.run: checkpoint_every needs a checkpoint path")
+        if checkpoint_every is not None and not (
+                isinstance(checkpoint_every, (int, np.integer)) and checkpoint_every >= 1):
+            raise ValueError(f"Scene.run: checkpoint_every must be an integer >= 1, "
+                             f"got {checkpoint_every!r}")
         if not insist:
             self._refuse_unstable(dt)
         if (steps is None) == (until is None):
@@ -164,6 +220,8 @@ class Scene:
         plan = self.plan(show=False)
         active = plan.active
         clock = self.clock
+        if clock.dt != dt:
+            clock.origin_step, clock.origin_time = clock.step, clock.time
         clock.dt = dt
         tables = list(self.tables.values())
 
@@ -177,13 +235,31 @@ class Scene:
         triggers = [s.trigger for s in active]
         advancing = [s.advances_time for s in active]
         restructuring = [bool(s.restructures) for s in active]
-        t0, s0 = clock.time, clock.step
+        s0, origin, t0 = clock.step, clock.origin_step, clock.origin_time
         bar = tqdm(total=steps, disable=(not sys.stderr.isatty() or steps < 10_000)
                    if progress is None else not progress, unit="step", leave=False)
         chunk = max(1, steps // 200)
 
         def advance(k):
-            clock.step, clock.time, clock.last_dt = s0 + k, t0 + k * dt, dt
+            step = s0 + k
+            clock.step, clock.time, clock.last_dt = step, t0 + (step - origin) * dt, dt
+
+        particles = self.tables.get("particles")
+        started_at = None if particles is None else particles.position.copy()  # a diagnosis
+        every = guard.every if guard is not None else 0
+        saves = checkpoint_every or 0
+        if guard is not None:
+            columns = guard.columns(active, self.tables)
+            strained = "bonds" in self.tables and any(
+                ref.startswith("bonds.force_") for s in active for ref in s.writes)
+            since = [f"no check since the run started at step {clock.step}"]
+
+            def inspect():
+                guard.check(self.tables, columns, strained, clock, since[0])
+                since[0] = f"the check at step {clock.step} passed"
+        else:
+            def inspect():
+                pass
 
         spent = [0.0] * (len(active) + 1)
         started = []
@@ -213,13 +289,23 @@ class Scene:
                         moved = True
                 if not moved:
                     advance(k)
+                if every and clock.step % every == 0:
+                    inspect()
+                if saves and clock.step % saves == 0 and k < steps:
+                    if not (every and clock.step % every == 0):
+                        inspect()
+                    self.save(checkpoint)
                 if k % chunk == 0:
                     bar.update(chunk)
+            if checkpoint is not None and not (every and clock.step % every == 0):
+                inspect()  # the state of the final checkpoint
         except NonFiniteError as err:
             for s in started:
                 s.stop(self)
             started = []
             err.dataset = self._results(active)
+            err.args = (f"{err}; likely cause: "
+                        f"{likely_cause(self, dt, started_at, err.table, err.row)}", *err.args[1:])
             raise
         finally:
             for s in started:
@@ -227,6 +313,8 @@ class Scene:
             bar.close()
             if profile:
                 self.timings = dict(zip(["accumulators", *map(repr, active)], spent))
+        if checkpoint is not None:
+            self.save(checkpoint)
         return self._results(active)
 
     def _refuse_unstable(self, dt):

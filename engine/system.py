@@ -6,11 +6,17 @@ from engine.triggers import Trigger, always
 
 
 class NonFiniteError(FloatingPointError):
-    """A run went non-finite. ``dataset`` holds what was recorded until then."""
+    """A run went non-finite. ``dataset`` holds what was recorded until then.
 
-    def __init__(self, message, dataset=None):
+    ``step`` (the state's step index), ``table`` ("particles", "bonds", ...)
+    and ``row`` say where, when known (None otherwise). :meth:`Scene.run`
+    appends the likely cause to the message (see :mod:`engine.guard`).
+    """
+
+    def __init__(self, message, dataset=None, *, step=None, table=None, row=None):
         super().__init__(message)
         self.dataset = dataset
+        self.step, self.table, self.row = step, table, row
 
 
 class System:
@@ -37,6 +43,10 @@ class System:
         running system reads what it writes.
 
     Systems hold only their options (and a trigger), never scene data.
+    A checkpoint (:meth:`engine.Scene.save`) pickles the pipeline, so what a
+    system keeps between runs must pickle (a Recorder leaves its open file
+    out in ``__getstate__``); what it derives in :meth:`start` is rebuilt
+    there after a restart.
 
     Examples
     --------
@@ -101,12 +111,24 @@ class System:
 
 class Clock:
     """Where the run is: the state's step index and time, the step size, and
-    the size of the step that led to the current state (0 at step 0)."""
+    the size of the step that led to the current state (0 at step 0).
 
-    __slots__ = ("step", "time", "dt", "last_dt")
+    ``origin_step`` and ``origin_time`` are the state from which time counts
+    at the present step size: time = origin_time + (step - origin_step) dt.
+    The origin moves only when ``dt`` changes, so runs split into several
+    calls (or restarted from a checkpoint) take the same times, bit for bit,
+    as one long run.
+    """
 
-    def __init__(self, step=0, time=0.0, dt=0.0, last_dt=0.0):
+    __slots__ = ("step", "time", "dt", "last_dt", "origin_step", "origin_time")
+
+    def __init__(self, step=0, time=0.0, dt=0.0, last_dt=0.0, origin_step=0, origin_time=0.0):
         self.step, self.time, self.dt, self.last_dt = step, time, dt, last_dt
+        self.origin_step, self.origin_time = origin_step, origin_time
+
+    def state(self) -> dict:
+        """The clock's fields by name (what a checkpoint stores)."""
+        return {name: getattr(self, name) for name in self.__slots__}
 
 
 class TableView:
@@ -160,11 +182,16 @@ class View:
 
     def non_finite(self, table: str, row: int, detail: str = "") -> NonFiniteError:
         """The error to raise when row ``row`` of ``table`` went non-finite."""
-        what = {"particles": "particle", "bonds": "bond", "walls": "wall"}.get(table, table)
         return NonFiniteError(
-            f"{self._system}: {what} {row} went non-finite{' (' + detail + ')' if detail else ''}"
-            f" at step {self.step}, t = {self.time:.6g} s"
-        )
+            f"{self._system}: {entity(table)} {row} went non-finite"
+            f"{' (' + detail + ')' if detail else ''} at step {self.step}, t = {self.time:.6g} s",
+            step=self.step, table=table, row=int(row))
 
     def __getattr__(self, name):
         raise AttributeError(f"{self._system} declared no column of a table {name!r}")
+
+
+def entity(table: str) -> str:
+    """What a row of ``table`` is called in messages ("particle", "bond", ...)."""
+    return {"particles": "particle", "bonds": "bond", "walls": "wall", "contacts": "contact",
+            "wall_contacts": "wall contact"}.get(table, table)

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from importlib import metadata
+import os
 
 from components import Bonds, Particles
 from components.contacts import Walls
+from engine.checkpoint import package_version
 from engine.records import (ENTITY_DIM, NetCDFStream, build_dataset, variable_attrs,
                             variable_dims)
 from engine.system import System
@@ -32,13 +33,6 @@ def _resolve(name: str) -> str:
     return f"{owners[0]}.{name}"
 
 
-def _version() -> str:
-    try:
-        return metadata.version("viscobond")
-    except metadata.PackageNotFoundError:
-        return "unknown"
-
-
 class Recorder(System):
     """Sample columns on a trigger into an ``xarray.Dataset``.
 
@@ -48,9 +42,17 @@ class Recorder(System):
     and column: "walls.force" is recorded as ``wall_force`` (time, wall, xyz).
     Variables carry CF ``units`` and ``long_name`` from the schemas; attrs
     carry the run metadata (dt, the pipeline plan, the package version, the
-    seed). With ``path`` every sample
-    is appended to a NetCDF4 file and flushed, so an interrupted run keeps what
-    it recorded. The samples of repeated ``Scene.run`` calls are concatenated.
+    seed). With ``path`` every sample is appended to a NetCDF4 file (an
+    unlimited ``time`` dimension) and synced to it at once, so a run that is
+    killed, even with SIGKILL, leaves a file that reads back (``xr.open_dataset``)
+    as ``dataset`` did after its last sample; a sync costs less than the
+    sample's own writes. Without ``path`` nothing touches a file. The samples
+    of repeated ``Scene.run`` calls are concatenated.
+
+    A checkpoint (:meth:`engine.Scene.save`) holds the samples so far; a
+    Recorder restored from one rewrites its file with them at its first run
+    (written aside, then renamed over ``path``), dropping whatever a killed
+    run appended after the checkpoint, and appends from there.
 
     A Recorder placed after the forces and before the integrator (where
     :func:`engine.default_pipeline` puts it) sees positions and forces of the
@@ -123,14 +125,39 @@ class Recorder(System):
         self._attrs = {
             "dt": scene.clock.dt,
             "plan": str(plan),
-            "viscobond_version": _version(),
+            "viscobond_version": package_version(),
             "seed": scene.seed,
         }
         if self.path is not None:
             if self._stream is None:
                 self._stream = NetCDFStream(self.path, variables, sizes, self._attrs)
+                if self._times:  # restored from a checkpoint
+                    self._rewrite()
             self._stream.attrs = self._attrs
             self._stream.open()
+
+    def _rewrite(self):
+        """Write the samples held to a new file at ``path`` (aside, then renamed)."""
+        path = os.fspath(self.path)
+        part = NetCDFStream(f"{path}.part", self._variables, self._sizes, self._attrs)
+        try:
+            part.open()
+            for k, (time, step) in enumerate(zip(self._times, self._steps)):
+                part.append(time, step, {var: self._samples[var][k] if timed
+                                         else self._samples[var]
+                                         for var, (_, _, _, timed) in self._variables.items()})
+            part.close()
+            os.replace(part.path, path)
+        except BaseException:
+            part.close()
+            if os.path.exists(part.path):
+                os.remove(part.path)
+            raise
+        self._stream.count = part.count
+
+    def __getstate__(self):
+        # the open file is not state: a restored Recorder rewrites it (start)
+        return {**self.__dict__, "_stream": None}
 
     def run(self, view):
         values = {}
