@@ -176,16 +176,12 @@ def validate(active, tables) -> None:
     reads, writes or accumulates), but those one of them restructures (it
     rebuilds their rows before using them), against the scene's ``tables``:
     :meth:`engine.table.Table.validate`, TableError on the first bad value."""
-    used, rebuilt, written = set(), set(), set()
+    used, rebuilt = set(), set()
     for s in active:
         used.update(s.requires)
         used.update(ref.partition(".")[0] for ref in (*s.reads, *s.writes, *s.accumulates))
         rebuilt.update(s.restructures)
-        written.update(s.writes)
     names = [name for name in tables if name in used - rebuilt]
     # a table indexed by others (particles) first: its own errors are the cause
     for name in sorted(names, key=lambda n: any(c.refers for c in tables[n].schema)):
-        # state the systems write every step (bond forces, ...) is left to their
-        # own non-finite checks: re-checking it would cost a step's memory traffic
-        tables[name].validate(tables, skip={ref.partition(".")[2] for ref in written
-                                            if ref.startswith(name + ".")})
+        tables[name].validate(tables)

@@ -185,6 +185,7 @@ class Scene:
         a column set, a bond broken, the pipeline changed) and kept for later
         runs, so a run in many short calls pays for it once.
         """
+        plan = self.plan(show=False)  # the tables are valid before anything reads them
         if isinstance(dt, str):
             if dt != "auto":
                 raise ValueError(f"Scene.run: dt must be a number > 0 or 'auto', got {dt!r}")
@@ -196,7 +197,8 @@ class Scene:
             insist = True  # below the estimate, which is below the known-unstable bound
         if dt is None and self.clock.dt > 0:
             dt = self.clock.dt  # go on with the step of the last run or the checkpoint
-        if dt is None or not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        if dt is None or isinstance(dt, bool) or not (
+                isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"Scene.run: dt must be a finite number > 0, got {dt!r}")
         dt = float(dt)
         guard = Guard.of(guard)
@@ -215,9 +217,8 @@ class Scene:
                 raise ValueError(f"Scene.run: until must be >= the scene time "
                                  f"{self.time!r}, got {until!r}")
             steps = int(math.ceil((until - self.time) / dt * (1 - 1e-12)))
-        if not (isinstance(steps, (int, np.integer)) and steps >= 0):
+        if isinstance(steps, bool) or not (isinstance(steps, (int, np.integer)) and steps >= 0):
             raise ValueError(f"Scene.run: steps must be an integer >= 0, got {steps!r}")
-        plan = self.plan(show=False)
         active = plan.active
         clock = self.clock
         if clock.dt != dt:

@@ -357,21 +357,18 @@ class Table:
         with other rows or with the other tables (``tables``: name -> Table);
         a subclass hook of :meth:`validate` (the default has none)."""
 
-    def validate(self, tables, skip=()) -> None:
+    def validate(self, tables) -> None:
         """Check the whole table before a run (the pipeline check calls it
         for every table a running system uses): every column holding values
         against its check again (values may have been changed in place, past
         :meth:`set`), the columns that index another table (``refers``)
         against its length, and what involves several columns, rows or
         tables (:meth:`_check_tables`). Raises TableError naming the column,
-        the row and the value. Columns named in ``skip`` get no value check
-        (those the running systems overwrite and check themselves)."""
+        the row and the value."""
         if len(self) == 0:
             return
         for c in self.schema:
             if c.name not in self._data or c.name not in self.initialised:
-                continue
-            if c.name in skip and c.refers is None:
                 continue
             a = self._data[c.name]
             if c.refers is not None:  # an integer index: its range is its check too

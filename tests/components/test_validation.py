@@ -252,18 +252,12 @@ def test_bond_to_a_particle_that_no_longer_exists_is_refused_before_a_run(change
     # the first bad index, and the particles there are now
     column, row, value, n = {"replace": ("j", 2, 3, 3), "new table": ("i", 2, 2, 2),
                              "in place": ("j", 0, 7, 4)}[change]
-    # Scene.run's dt refusal check (engine/scene.py) reads the bonds before
-    # the pipeline check, and fails there with an IndexError; insist=True
-    # skips it (see the report of issue 9)
     refused_before_step_0(scene, TableError, f"Bonds.{column}: row {row} has {value}",
-                          f"rows 0..{n - 1}", "changed after", insist=True)
+                          f"rows 0..{n - 1}", "changed after")
 
 
-@pytest.mark.xfail(raises=IndexError, strict=True,
-                   reason="engine/scene.py: Scene.run's dt refusal check (engine.timestep) "
-                          "reads the bonds before the pipeline check validates them; calling "
-                          "self.plan() first in Scene.run makes this pass: then drop the mark")
 def test_run_validates_the_tables_before_its_dt_refusal_check():
+    """The dt refusal check reads the bonds: the pipeline check comes first."""
     scene = chain(4)
     scene.bonds.j[0] = 7
     with pytest.raises(TableError, match="Bonds.j: row 0 has 7"):
@@ -478,3 +472,9 @@ def test_default_pipeline_breakage_must_be_a_bool():
 
     with pytest.raises(TypeError, match="default_pipeline.breakage: expected True or False"):
         default_pipeline(Scene(), breakage="no")
+
+
+@pytest.mark.parametrize("kwargs", [dict(steps=True, dt=1e-8), dict(steps=3, dt=True)])
+def test_run_refuses_bools_for_steps_and_dt(kwargs):
+    with pytest.raises(ValueError, match="Scene.run: (steps|dt) must be"):
+        chain(4).run(**kwargs)
