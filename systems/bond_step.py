@@ -18,6 +18,9 @@ BLOCK = 256
 PARALLEL_MIN = 8192
 #: the table's own bond order is kept when its blocks need at most this many colours
 LOCAL_COLOURS = 12
+#: workers (each with its chunk scratch) per thread of the parallel pass: numba's
+#: scheduler spreads a prange of a few times the threads evenly, not one of 2
+WORKERS_PER_THREAD = 2
 #: the bond columns the law's per-bond coefficients are made of
 MATERIAL = ("radius", "young", "poisson", "viscosity", "length_init")
 
@@ -113,7 +116,8 @@ class BondStep(System):
         others = [s for s in plan.active if s is not self] if plan is not None else []
         varying = any(w in {f"bonds.{c}" for c in MATERIAL} for s in others for w in s.writes)
         self._coefficients = [np.empty((n, len(COEFFICIENTS))), None, varying]
-        self._scratch = _scratch(numba.get_num_threads())
+        threads = numba.get_num_threads()
+        self._scratch = _scratch(WORKERS_PER_THREAD * threads if threads > 1 else 1)
 
     @property
     def nbytes(self) -> int:
@@ -146,9 +150,10 @@ class BondStep(System):
             maxwell_coefficient_table(b.radius, b.young, b.poisson, b.viscosity, b.length_init,
                                       view.last_dt, law._mode, law.relax_moments, coefficients)
             self._coefficients[1] = view.last_dt
-        workers = numba.get_num_threads() if block < len(b.i) else 1
-        kernel = maxwell_step_parallel if workers > 1 else maxwell_step
-        if len(self._scratch[2]) < workers:  # numba.set_num_threads raised since start
+        threads = numba.get_num_threads() if block < len(b.i) else 1
+        kernel = maxwell_step_parallel if threads > 1 else maxwell_step
+        workers = WORKERS_PER_THREAD * threads if threads > 1 else 1
+        if len(self._scratch[2]) != workers:  # numba.set_num_threads changed since start
             self._scratch = _scratch(workers)
         kernel(p.position, p.velocity, p.angular_velocity, p.force, p.torque, b.i, b.j,
                b.radius, coefficients, b.sigma_max if breakage else b.radius,
