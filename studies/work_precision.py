@@ -616,8 +616,10 @@ def time_to_reach(level, error, run_time, stable):
     Along the stable points from coarse to fine, the first crossing of
     ``level``, log time interpolated linearly in log error; ``bound`` True
     where the coarsest stable point already reaches it (its time is then an
-    upper bound), (nan, False) where no point does."""
-    ok = stable & np.isfinite(error) & np.isfinite(run_time)
+    upper bound), (nan, False) where no point does. Points whose time is 0 (stepping
+    below the resolution of the call-overhead subtraction) are left out: their
+    log is not defined."""
+    ok = stable & np.isfinite(error) & np.isfinite(run_time) & (run_time > 0)
     e, t = error[ok], run_time[ok]
     if e.size == 0:
         return math.nan, False

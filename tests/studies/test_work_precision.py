@@ -223,3 +223,15 @@ def test_cantilever_diagnosis_shows_why_its_gain_is_small(smoke):
         np.atleast_1d(a["cantilever_relax_moments_exponential_error"])
     assert np.atleast_1d(a["cantilever_relax_moments_dt_ratio"])[0] == pytest.approx(0.8)
     assert 1 < default < 2 and np.all(ratios > 20), (default, ratios)
+
+
+def test_time_to_reach_skips_times_below_resolution():
+    """A stepping time at or below the call-overhead subtraction's resolution
+    (0 after clamping) has no log: it is left out, not a math domain error."""
+    from studies.work_precision import time_to_reach
+
+    error = np.array([0.249, 0.055, 0.0149])
+    ok = np.ones(3, bool)
+    assert time_to_reach(0.1, error, np.array([0.0, 6.5e-4, 2.8e-3]), ok) == (6.5e-4, True)
+    t, bound = time_to_reach(0.03, error, np.array([1e-4, 6.5e-4, 2.8e-3]), ok)
+    assert 6.5e-4 < t < 2.8e-3 and not bound
