@@ -616,9 +616,9 @@ def time_to_reach(level, error, run_time, stable):
     Along the stable points from coarse to fine, the first crossing of
     ``level``, log time interpolated linearly in log error; ``bound`` True
     where the coarsest stable point already reaches it (its time is then an
-    upper bound), (nan, False) where no point does. Points whose time is 0 (stepping
-    below the resolution of the call-overhead subtraction) are left out: their
-    log is not defined."""
+    upper bound), (nan, False) where no point does. Points whose time is not
+    positive (stepping below the resolution of the call-overhead subtraction)
+    are left out: their log is not defined."""
     ok = stable & np.isfinite(error) & np.isfinite(run_time) & (run_time > 0)
     e, t = error[ok], run_time[ok]
     if e.size == 0:
@@ -723,7 +723,9 @@ def run(out=".", smoke=False):
             finished = [v for k, v in enumerate(VARIANTS) if math.isfinite(error[a, k, i])]
             for v, (t, count) in stepping_times(pr, finished, m, repeats, budget).items():
                 k = VARIANTS.index(v)
-                run_time[a, k, i], timed[a, k, i] = max(t - overhead[v], 0.0), count
+                # a run no longer than a 0-step run's overhead: below resolution, nan
+                run_time[a, k, i] = t - overhead[v] if t > overhead[v] else math.nan
+                timed[a, k, i] = count
         if pr.name == "cantilever":
             # geometric non-linearity: P against twice P / 2, at the coarsest dt
             full = error_of(pr, "exponential", pr.m[0])[1]
@@ -734,7 +736,8 @@ def run(out=".", smoke=False):
     ds = xr.Dataset(
         {"error": (dims, error, {"long_name": "max-norm error over the common samples / scale "
                                               "(inf: non-finite)"}),
-         "run_time_s": (dims, run_time, {"units": "s", "long_name": "stepping time (median)"}),
+         "run_time_s": (dims, run_time, {"units": "s", "long_name": "stepping time (median; "
+                                         "nan: not above the call overhead)"}),
          "repeats": (dims, timed, {"long_name": "timed runs"}),
          "stable": (dims, stable, {"long_name": f"1: finite and error < {UNSTABLE_ERROR:g}, "
                                                 "0: unstable"}),
