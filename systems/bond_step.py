@@ -116,8 +116,11 @@ class BondStep(System):
         others = [s for s in plan.active if s is not self] if plan is not None else []
         varying = any(w in {f"bonds.{c}" for c in MATERIAL} for s in others for w in s.writes)
         self._coefficients = [np.empty((n, len(COEFFICIENTS))), None, varying]
-        threads = numba.get_num_threads()
-        self._scratch = _scratch(WORKERS_PER_THREAD * threads if threads > 1 else 1)
+        self._scratch = _scratch(_workers(self._threads(n)))
+
+    def _threads(self, n_bonds):
+        """Threads of the pass: numba's, unless the bonds make one block."""
+        return numba.get_num_threads() if self._blocks[1] < n_bonds else 1
 
     @property
     def nbytes(self) -> int:
@@ -150,9 +153,9 @@ class BondStep(System):
             maxwell_coefficient_table(b.radius, b.young, b.poisson, b.viscosity, b.length_init,
                                       view.last_dt, law._mode, law.relax_moments, coefficients)
             self._coefficients[1] = view.last_dt
-        threads = numba.get_num_threads() if block < len(b.i) else 1
+        threads = self._threads(len(b.i))
         kernel = maxwell_step_parallel if threads > 1 else maxwell_step
-        workers = WORKERS_PER_THREAD * threads if threads > 1 else 1
+        workers = _workers(threads)
         if len(self._scratch[2]) != workers:  # numba.set_num_threads changed since start
             self._scratch = _scratch(workers)
         kernel(p.position, p.velocity, p.angular_velocity, p.force, p.torque, b.i, b.j,
@@ -173,6 +176,11 @@ class BondStep(System):
 
     def __repr__(self):
         return " + ".join(repr(s) for s in self.members)
+
+
+def _workers(threads):
+    """Workers (chunk scratch sets) of the pass on ``threads`` threads."""
+    return WORKERS_PER_THREAD * threads if threads > 1 else 1
 
 
 def _scratch(workers):

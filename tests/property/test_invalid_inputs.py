@@ -99,6 +99,23 @@ def assert_unchanged(scene, before):
         assert np.array_equal(now[key], a, equal_nan=True), key
 
 
+def refused_when_added(particles, pairs, bonds, table, column, bad):
+    """The TableError of building the scene's ``table`` with ``column = bad``;
+    nothing is added."""
+    p = Particles()
+    if table == "particles":
+        with pytest.raises(TableError) as err:
+            p.add(**{**particles, column: bad})
+        assert len(p) == 0
+        return err
+    p.add(**particles)
+    b = Bonds()
+    with pytest.raises(TableError) as err:
+        b.add_pairs(p, pairs, length="centre", **{**bonds, column: bad})
+    assert len(b) == 0
+    return err
+
+
 def named(err, *words):
     message = str(err.value)
     for w in words:
@@ -175,17 +192,7 @@ def refused(case, stage, seed, pick):
         r = particles["radius"]
         thickest = np.minimum(r[pairs[:, 0]], r[pairs[:, 1]])
     if stage == "add":
-        p = Particles()
-        if table == "particles":
-            with pytest.raises(TableError) as err:
-                p.add(**{**particles, column: bad})
-            assert len(p) == 0
-        else:
-            p.add(**particles)
-            b = Bonds()
-            with pytest.raises(TableError) as err:
-                b.add_pairs(p, pairs, length="centre", **{**bonds, column: bad})
-            assert len(b) == 0
+        err = refused_when_added(particles, pairs, bonds, table, column, bad)
         if kind == "above_one":  # named by its pair and its radius
             named(err, name, f"pair ({pairs[row, 0]}, {pairs[row, 1]})",
                   value_text(value * thickest[row]))
@@ -309,17 +316,7 @@ def test_a_wrong_shape_or_dtype_is_refused(column, kind, stage, seed):
         bad[-1] = bad[-1] + [1.0]
     name = f"{'Particles' if table == 'particles' else 'Bonds'}.{column}"
     if stage == "add":
-        p = Particles()
-        if table == "particles":
-            with pytest.raises(TableError) as err:
-                p.add(**{**particles, column: bad})
-            assert len(p) == 0
-        else:
-            p.add(**particles)
-            b = Bonds()
-            with pytest.raises(TableError) as err:
-                b.add_pairs(p, pairs, length="centre", **{**bonds, column: bad})
-            assert len(b) == 0
+        err = refused_when_added(particles, pairs, bonds, table, column, bad)
         named(err, name)
         return
     scene = scene_of(particles, pairs, bonds)
