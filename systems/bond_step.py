@@ -9,7 +9,7 @@ from components.bonds import bond_length
 from engine.system import System
 from systems.bond_laws.maxwell import Maxwell
 from systems.kernels.bond_laws.maxwell import COEFFICIENTS, maxwell_coefficient_table
-from systems.kernels.bond_step import (CHUNK, IN_ROWS, OUT_ROWS, PAD, colour_blocks, maxwell_step,
+from systems.kernels.bond_step import (CHUNK, ROWS, STRIDE, colour_blocks, maxwell_step,
                                       maxwell_step_parallel, morton_codes)
 
 #: bonds per block of the parallel pass
@@ -55,7 +55,11 @@ class BondStep(System):
     the scalar formulas); the state and the loads are then written back bond
     by bond in the visiting order. Bonds turning by more than 0.02 rad in one
     step (where the loop's series for tan(a / 2) / (a / 2) stops being exact
-    to round-off) are redone with tan.
+    to round-off) or by a half turn are redone with the general formulas
+    (tan, and the half-turn branch). The scratch of a chunk is one flat array
+    addressed at compile-time offsets, and the gather indexes the flattened
+    columns with unsigned indices: no run-time overlap or negative-index
+    checks in the loops.
 
     The law's per-bond coefficients (relaxation factors and stiffnesses over
     dt: systems.kernels.bond_laws.maxwell.maxwell_coefficients, the same
@@ -156,7 +160,7 @@ class BondStep(System):
         threads = self._threads(len(b.i))
         kernel = maxwell_step_parallel if threads > 1 else maxwell_step
         workers = _workers(threads)
-        if len(self._scratch[2]) != workers:  # numba.set_num_threads changed since start
+        if len(self._scratch[1]) != workers:  # numba.set_num_threads changed since start
             self._scratch = _scratch(workers)
         kernel(p.position, p.velocity, p.angular_velocity, p.force, p.torque, b.i, b.j,
                b.radius, coefficients, b.sigma_max if breakage else b.radius,
@@ -185,5 +189,4 @@ def _workers(threads):
 
 def _scratch(workers):
     """The chunks' scratch of the fused kernel, one set per worker (thread)."""
-    return (np.zeros((workers, IN_ROWS, CHUNK + PAD)), np.zeros((workers, OUT_ROWS, CHUNK + PAD)),
-            np.zeros((workers, CHUNK), dtype=np.int64))
+    return np.zeros((workers, ROWS * STRIDE)), np.zeros((workers, CHUNK), dtype=np.int64)

@@ -6,8 +6,8 @@ import math
 
 import numba
 
-from systems.kernels.vector import (add, axpy, compose, dot, matrix, onto, put, row, scale, sub,
-                                    turn, vcross)
+from systems.kernels.vector import (add, axpy, compose, dot, matrix, onto, put, regular, row,
+                                    scale, sub, turn, vcross)
 
 
 #: below this (a / 2)^2, tan(a / 2) / (a / 2) is its Taylor series
@@ -36,12 +36,13 @@ def half_tan_ratio(a2):
 def motion(xp, xq, vp, vq, wp, wq, n_prev, dt, series=False):
     """One bond's kinematics over the step (the formulas of bond_kinematics),
     from its particles' positions and half-step velocities (tuples) and the
-    previous unit normal. Returns (n, dist, dd_n, dd_t, dphi_n, dphi_t, w, q):
-    the current normal and centre distance, the four increments and T as the
-    unit quaternion (w, q). ``series`` (a constant True): tan(a / 2) / (a / 2)
-    by its series whatever a, no branch and no libm call, so that a loop of
-    it vectorises; right (the same bits as False) where
-    (a / 2)^2 < SERIES_LIMIT, which the caller checks."""
+    previous unit normal. Returns (n, dist, dd_n, dd_t, dphi_n, dphi_t, w, q,
+    ok): the current normal and centre distance, the four increments, T as
+    the unit quaternion (w, q), and whether ``series`` was right. ``series``
+    (a constant True): tan(a / 2) / (a / 2) by its series whatever a, and
+    no half-turn branch in the frame's rotations, no branch and no libm call,
+    so that a loop of it vectorises; the same bits as False where ``ok``:
+    (a / 2)^2 < SERIES_LIMIT and neither rotation is a half turn."""
     rc = sub(xq, xp)
     disp = scale(dt, sub(vq, vp))
     mid = axpy(rc, -0.5, disp)
@@ -55,14 +56,16 @@ def motion(xp, xq, vp, vq, wp, wq, n_prev, dt, series=False):
     m = scale(1.0 / math.sqrt(dot(mid, mid)), mid)
     sv = dot(m, delta)
     sw = dot(m, wr)
-    wh, qh = onto(m, n)
+    wh, qh = onto(m, n, not series)
     dd_t = turn(wh, qh, axpy(delta, -sv, m))
     dphi_t = turn(wh, qh, axpy(wr, -sw, m))
     wm = 1.0 / math.sqrt(1.0 + 0.25 * h * h * a2)  # cos(a / 2) from tan(a / 2) = h a / 2
     qm = scale(0.5 * h * wm, phi)
-    wr_, qr = onto(turn(wm, qm, n_prev), n)
+    turned = turn(wm, qm, n_prev)
+    wr_, qr = onto(turned, n, not series)
     w, q = compose(wr_, qr, wm, qm)
-    return n, dist, scale(sv, n), dd_t, scale(sw, n), dphi_t, w, q
+    ok = (0.25 * a2 < SERIES_LIMIT) & regular(dot(m, n)) & regular(dot(turned, n))
+    return n, dist, scale(sv, n), dd_t, scale(sw, n), dphi_t, w, q, ok
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -110,7 +113,7 @@ def bond_kinematics(position, velocity, angular_velocity, particle_radius, i, j,
         if not intact[b]:
             continue
         p, q = i[b], j[b]
-        n, dist, dd_n, dd_t, dphi_n, dphi_t, w, quat = motion(
+        n, dist, dd_n, dd_t, dphi_n, dphi_t, w, quat, _ = motion(
             row(position, p), row(position, q), row(velocity, p), row(velocity, q),
             row(angular_velocity, p), row(angular_velocity, q), row(normal, b), dt)
         rb = bond_radius[b]

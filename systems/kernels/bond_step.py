@@ -8,10 +8,10 @@ import numpy as np
 
 from systems.kernels.bond_breakage import breaks
 from systems.kernels.bond_force import loads
-from systems.kernels.bond_kinematics import SERIES_LIMIT, motion
+from systems.kernels.bond_kinematics import motion
 from systems.kernels.bond_laws.common import finite
 from systems.kernels.bond_laws.maxwell import maxwell_apply
-from systems.kernels.vector import add, dot, matrix, renamed, rotated, scale, split, sub
+from systems.kernels.vector import matrix, renamed, rotated, split, sub
 
 #: most colours a colouring may use (one bit each of an int64 mask)
 MAX_COLOURS = 63
@@ -51,91 +51,115 @@ def colour_blocks(i, j, n_particles, block):
 
 #: bonds per chunk of the vectorised pass: its scratch rows stay in cache
 CHUNK = 128
-#: doubles of padding after each scratch row: rows 1 KiB apart would share
-#: few cache sets (the gather then thrashes L1)
-PAD = 8
+#: doubles from one scratch row to the next: a chunk plus padding (rows 1 KiB
+#: apart would share few cache sets: the gather then thrashes L1)
+STRIDE = CHUNK + 8
 #: scratch rows of a chunk's inputs: positions, velocities and spins of both
 #: particles, the previous normal, the four state vectors (3 rows each), the
 #: law's 8 coefficients, the bond radius and the two strengths
 XP, XQ, VP, VQ, WP, WQ, NPREV, FN, FT, MN, MT = range(0, 33, 3)
 COEF, RB, SMAX, TMAX = 33, 41, 42, 43
-IN_ROWS = 44
-#: scratch rows of its outputs: the new normal and state, the loads F, M_i,
-#: M_j, and per bond the flags finite, breaks, large rotation
-ON, OFN, OFT, OMN, OMT, OF, OMP, OMQ = range(0, 24, 3)
-OK, BREAKS, LARGE = 24, 25, 26
-OUT_ROWS = 27
+#: then of its outputs: the new normal and state, the loads F, M_i, M_j, and
+#: per bond the flags finite, breaks, and redo (not covered by the
+#: vectorised formulas: see motion)
+ON, OFN, OFT, OMN, OMT, OF, OMP, OMQ = range(44, 68, 3)
+OK, BREAKS, REDO = 68, 69, 70
+ROWS = 71
+#: A chunk's scratch is one flat array of ROWS rows of STRIDE doubles, row r
+#: at r * STRIDE: every access is a compile-time offset from one base, so
+#: the compiler sees that rows never overlap and vectorises the chunk's loop
+#: with no run-time overlap checks.
 
 
 @numba.njit(cache=True, inline="always")
 def _at(s, r, k):
-    return (s[r, k], s[r + 1, k], s[r + 2, k])
+    return (s[r * STRIDE + k], s[(r + 1) * STRIDE + k], s[(r + 2) * STRIDE + k])
 
 
 @numba.njit(cache=True, inline="always")
 def _put(s, r, k, v):
-    s[r, k], s[r + 1, k], s[r + 2, k] = v[0], v[1], v[2]
+    s[r * STRIDE + k], s[(r + 1) * STRIDE + k], s[(r + 2) * STRIDE + k] = v[0], v[1], v[2]
 
 
 @numba.njit(cache=True, inline="always")
-def bond_update(inp, out, k, dt, breakage, series):
-    """One bond of a chunk, from its gathered inputs inp[:, k] to its outputs
-    out[:, k]: kinematics, Maxwell update, breakage check and loads (the
-    formulas of bond_kinematics, maxwell, breakage and apply_bond_loads,
+def bond_update(s, k, dt, breakage, series):
+    """One bond of a chunk, from its gathered inputs in the scratch ``s`` to
+    its outputs there: kinematics, Maxwell update, breakage check and loads
+    (the formulas of bond_kinematics, maxwell, breakage and apply_bond_loads,
     through the same per-bond functions). ``series``: see motion; the flag
-    LARGE marks the bonds it does not cover."""
-    xp, xq, wp, wq = _at(inp, XP, k), _at(inp, XQ, k), _at(inp, WP, k), _at(inp, WQ, k)
-    phi = scale(0.5 * dt, add(wp, wq))  # as motion computes it
-    out[LARGE, k] = 1.0 if 0.25 * dot(phi, phi) >= SERIES_LIMIT else 0.0
-    n, dist, dd_n, dd_t, dphi_n, dphi_t, w, quat = motion(
-        xp, xq, _at(inp, VP, k), _at(inp, VQ, k), wp, wq, _at(inp, NPREV, k), dt, series)
+    REDO marks the bonds it does not cover, and is returned (1 or 0)."""
+    xp, xq = _at(s, XP, k), _at(s, XQ, k)
+    n, dist, dd_n, dd_t, dphi_n, dphi_t, w, quat, ok = motion(
+        xp, xq, _at(s, VP, k), _at(s, VQ, k), _at(s, WP, k), _at(s, WQ, k), _at(s, NPREV, k), dt,
+        series)
+    redo = 0 if ok else 1
+    s[REDO * STRIDE + k] = redo
     T = matrix(w, quat)  # as bond_kinematics stores it: the same arithmetic as unfused
-    c = COEF
+    c = COEF * STRIDE + k
     fn, ft, mn, mt = maxwell_apply(
-        split(rotated(T, _at(inp, FN, k)), n, True), split(rotated(T, _at(inp, FT, k)), n, False),
-        split(rotated(T, _at(inp, MN, k)), n, True), split(rotated(T, _at(inp, MT, k)), n, False),
-        dd_n, dd_t, dphi_n, dphi_t, (inp[c, k], inp[c + 1, k], inp[c + 2, k], inp[c + 3, k],
-                                     inp[c + 4, k], inp[c + 5, k], inp[c + 6, k], inp[c + 7, k]))
-    _put(out, ON, k, n)
-    _put(out, OFN, k, fn)
-    _put(out, OFT, k, ft)
-    _put(out, OMN, k, mn)
-    _put(out, OMT, k, mt)
-    out[OK, k] = 1.0 if finite(fn, ft, mn, mt) else 0.0
-    hit = breaks(n, fn, ft, mn, mt, inp[RB, k], inp[SMAX, k], inp[TMAX, k])
-    out[BREAKS, k] = 1.0 if breakage & hit else 0.0  # no short circuit: no branch, SIMD
+        split(rotated(T, _at(s, FN, k)), n, True), split(rotated(T, _at(s, FT, k)), n, False),
+        split(rotated(T, _at(s, MN, k)), n, True), split(rotated(T, _at(s, MT, k)), n, False),
+        dd_n, dd_t, dphi_n, dphi_t,
+        (s[c], s[c + STRIDE], s[c + 2 * STRIDE], s[c + 3 * STRIDE], s[c + 4 * STRIDE],
+         s[c + 5 * STRIDE], s[c + 6 * STRIDE], s[c + 7 * STRIDE]))
+    _put(s, ON, k, n)
+    _put(s, OFN, k, fn)
+    _put(s, OFT, k, ft)
+    _put(s, OMN, k, mn)
+    _put(s, OMT, k, mt)
+    s[OK * STRIDE + k] = 1.0 if finite(fn, ft, mn, mt) else 0.0
+    hit = breaks(n, fn, ft, mn, mt, s[RB * STRIDE + k], s[SMAX * STRIDE + k],
+                 s[TMAX * STRIDE + k])
+    s[BREAKS * STRIDE + k] = 1.0 if breakage & hit else 0.0  # no short circuit: no branch, SIMD
     f, mp, mq = loads(sub(xq, xp), fn, ft, mn, mt)
-    _put(out, OF, k, f)
-    _put(out, OMP, k, mp)
-    _put(out, OMQ, k, mq)
+    _put(s, OF, k, f)
+    _put(s, OMP, k, mp)
+    _put(s, OMQ, k, mq)
+    return redo
 
 
 @numba.njit(cache=True, error_model="numpy")
-def chunk_update(m, inp, out, dt, breakage):
+def chunk_update(m, s, dt, breakage):
     """bond_update of the first m bonds of a chunk: one loop without branches
     or calls, which the compiler vectorises (SIMD over bonds), then the rare
-    bonds turning by more than a / 2 = 0.01 rad in the step again with tan."""
+    bonds it does not cover (turning by more than a / 2 = 0.01 rad in the
+    step, or by a half turn) again with the general formulas."""
+    redo = 0
     for k in range(m):
-        bond_update(inp, out, k, dt, breakage, True)
-    for k in range(m):
-        if out[LARGE, k] != 0.0:
-            bond_update(inp, out, k, dt, breakage, False)
+        redo += bond_update(s, k, dt, breakage, True)
+    if redo:  # (skipped, not only masked, when none: the compiler vectorises this loop too)
+        for k in range(m):
+            if s[REDO * STRIDE + k] != 0.0:
+                bond_update(s, k, dt, breakage, False)
+
+
+@numba.njit(cache=True, inline="always")
+def _row3(k):
+    """The flat index of row k of an (n, 3) array, unsigned: an index the
+    compiler need not check for negative values (the tables' validation
+    refuses negative particle indices)."""
+    return np.uint64(3) * np.uint64(k)
+
+
+@numba.njit(cache=True, inline="always")
+def _flat(a):
+    """A C-contiguous array as a flat view (reshape, unlike ravel, never copies)."""
+    return a.reshape(a.size)
 
 
 @numba.njit(cache=True, error_model="numpy")
 def maxwell_block(lo, hi, visit, position, velocity, angular_velocity, force, torque, i, j, radius,
                   coefficients, sigma_max, tau_max, intact, broke, normal, force_normal,
-                  force_tangential, moment_normal, moment_tangential, dt, breakage, inp, out,
-                  ids):
+                  force_tangential, moment_normal, moment_tangential, dt, breakage, s, ids):
     """Kinematics, Maxwell update, breakage check and loads of the intact bonds
     visit[lo:hi], in chunks of CHUNK: gather the chunk's inputs into the
-    scratch ``inp`` (IN_ROWS, CHUNK + PAD), update them all (chunk_update, SIMD),
+    scratch ``s`` (ROWS * STRIDE,), update them all (chunk_update, SIMD),
     then in visit order write the new state back and add each bond's loads
     into its particles (the order of the unvectorised pass: the same bits).
-    The law's coefficients of each bond for this dt are precomputed
-    (maxwell_coefficient_table). ``out`` (OUT_ROWS, CHUNK + PAD) and ``ids``
-    (CHUNK,) int64 are scratch. Returns (the first bond that went non-finite
-    or -1, the number that broke)."""
+    The (n, 3) particle and bond columns come flat (3 n,), the law's
+    coefficients of each bond for this dt (maxwell_coefficient_table) flat
+    (8 nb,). ``ids`` (CHUNK,) int64 is scratch. Returns (the first bond that
+    went non-finite or -1, the number that broke)."""
     bad, broken = -1, 0
     t = lo
     while t < hi:
@@ -143,54 +167,60 @@ def maxwell_block(lo, hi, visit, position, velocity, angular_velocity, force, to
         while t < hi and m < CHUNK:
             b = visit[t]
             t += 1
-            if not intact[b]:
-                continue
-            p, q = i[b], j[b]
-            ids[m] = b
-            for d in range(3):
-                inp[XP + d, m] = position[p, d]
-                inp[XQ + d, m] = position[q, d]
-                inp[VP + d, m] = velocity[p, d]
-                inp[VQ + d, m] = velocity[q, d]
-                inp[WP + d, m] = angular_velocity[p, d]
-                inp[WQ + d, m] = angular_velocity[q, d]
-                inp[NPREV + d, m] = normal[b, d]
-                inp[FN + d, m] = force_normal[b, d]
-                inp[FT + d, m] = force_tangential[b, d]
-                inp[MN + d, m] = moment_normal[b, d]
-                inp[MT + d, m] = moment_tangential[b, d]
-            for c in range(8):
-                inp[COEF + c, m] = coefficients[b, c]
-            inp[RB, m], inp[SMAX, m], inp[TMAX, m] = radius[b], sigma_max[b], tau_max[b]
-            m += 1
-        chunk_update(m, inp, out, dt, breakage)
+            if intact[b]:
+                ids[m] = b
+                m += 1
         for k in range(m):
-            b = ids[k]
-            p, q = i[b], j[b]
+            b = np.uint64(ids[k])
+            p, q, r = _row3(i[b]), _row3(j[b]), _row3(b)
             for d in range(3):
-                normal[b, d] = out[ON + d, k]
-                force_normal[b, d] = out[OFN + d, k]
-                force_tangential[b, d] = out[OFT + d, k]
-                moment_normal[b, d] = out[OMN + d, k]
-                moment_tangential[b, d] = out[OMT + d, k]
-            if bad < 0 and out[OK, k] == 0.0:
-                bad = b
-            if out[BREAKS, k] != 0.0:
+                u = np.uint64(d)
+                s[(XP + d) * STRIDE + k] = position[p + u]
+                s[(XQ + d) * STRIDE + k] = position[q + u]
+                s[(VP + d) * STRIDE + k] = velocity[p + u]
+                s[(VQ + d) * STRIDE + k] = velocity[q + u]
+                s[(WP + d) * STRIDE + k] = angular_velocity[p + u]
+                s[(WQ + d) * STRIDE + k] = angular_velocity[q + u]
+                s[(NPREV + d) * STRIDE + k] = normal[r + u]
+                s[(FN + d) * STRIDE + k] = force_normal[r + u]
+                s[(FT + d) * STRIDE + k] = force_tangential[r + u]
+                s[(MN + d) * STRIDE + k] = moment_normal[r + u]
+                s[(MT + d) * STRIDE + k] = moment_tangential[r + u]
+            for c in range(8):
+                s[(COEF + c) * STRIDE + k] = coefficients[np.uint64(8) * b + np.uint64(c)]
+            s[RB * STRIDE + k] = radius[b]
+            s[SMAX * STRIDE + k] = sigma_max[b]
+            s[TMAX * STRIDE + k] = tau_max[b]
+        chunk_update(m, s, dt, breakage)
+        for k in range(m):
+            b = np.uint64(ids[k])
+            p, q, r = _row3(i[b]), _row3(j[b]), _row3(b)
+            for d in range(3):
+                u = np.uint64(d)
+                normal[r + u] = s[(ON + d) * STRIDE + k]
+                force_normal[r + u] = s[(OFN + d) * STRIDE + k]
+                force_tangential[r + u] = s[(OFT + d) * STRIDE + k]
+                moment_normal[r + u] = s[(OMN + d) * STRIDE + k]
+                moment_tangential[r + u] = s[(OMT + d) * STRIDE + k]
+            if bad < 0 and s[OK * STRIDE + k] == 0.0:
+                bad = ids[k]
+            if s[BREAKS * STRIDE + k] != 0.0:
                 broke[b] = True
                 broken += 1
                 continue
             for d in range(3):
-                force[p, d] += out[OF + d, k]
-                force[q, d] -= out[OF + d, k]
-                torque[p, d] += out[OMP + d, k]
-                torque[q, d] += out[OMQ + d, k]
+                u = np.uint64(d)
+                force[p + u] += s[(OF + d) * STRIDE + k]
+                force[q + u] -= s[(OF + d) * STRIDE + k]
+                torque[p + u] += s[(OMP + d) * STRIDE + k]
+                torque[q + u] += s[(OMQ + d) * STRIDE + k]
     return bad, broken
 
 
 def _maxwell_step(position, velocity, angular_velocity, force, torque, i, j, radius, coefficients,
                   sigma_max, tau_max, intact, broke, normal, force_normal, force_tangential,
                   moment_normal, moment_tangential, dt, breakage, visit, block, order,
-                  colour_start, status, inp, out, ids):
+                  colour_start, status, scratch, ids):
     """The fused bond pass (maxwell_block) over every block of ``block``
     consecutive bonds of the visiting order ``visit`` (a permutation).
 
@@ -208,24 +238,26 @@ def _maxwell_step(position, velocity, angular_velocity, force, torque, i, j, rad
         (deterministic, race-free)
     status : (blocks, 2) int64, out: per block the first non-finite bond (-1:
         none) and the number of bonds that broke
-    inp, out, ids : scratch of maxwell_block per worker, (workers, IN_ROWS,
-        CHUNK + PAD), (workers, OUT_ROWS, CHUNK + PAD) float64 and (workers,
-        CHUNK) int64:
+    scratch, ids : scratch of maxwell_block per worker, (workers, ROWS *
+        STRIDE) float64 and (workers, CHUNK) int64:
         worker w runs the blocks w, w + workers, ... of each colour with its
         own scratch (one worker per thread; the results do not depend on the
         number of workers)
     """
     nb = i.shape[0]
-    workers = min(inp.shape[0], max(1, order.shape[0]))
+    workers = min(scratch.shape[0], max(1, order.shape[0]))
+    flat = (_flat(position), _flat(velocity), _flat(angular_velocity), _flat(force),
+            _flat(torque), _flat(coefficients), _flat(normal), _flat(force_normal),
+            _flat(force_tangential), _flat(moment_normal), _flat(moment_tangential))
     for c in range(colour_start.shape[0] - 1):
         for w in numba.prange(workers):  # worker w: every workers-th block of the colour
             for t in range(colour_start[c] + w, colour_start[c + 1], workers):
                 k = order[t]
                 status[k, 0], status[k, 1] = maxwell_block(
-                    k * block, min((k + 1) * block, nb), visit, position, velocity,
-                    angular_velocity, force, torque, i, j, radius, coefficients, sigma_max,
-                    tau_max, intact, broke, normal, force_normal, force_tangential, moment_normal,
-                    moment_tangential, dt, breakage, inp[w], out[w], ids[w])
+                    k * block, min((k + 1) * block, nb), visit, flat[0], flat[1], flat[2],
+                    flat[3], flat[4], i, j, radius, flat[5], sigma_max, tau_max, intact, broke,
+                    flat[6], flat[7], flat[8], flat[9], flat[10], dt, breakage, scratch[w],
+                    ids[w])
 
 
 @numba.njit(cache=True)

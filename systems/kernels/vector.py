@@ -3,15 +3,7 @@
 import math
 import types
 
-import llvmlite.binding
 import numba
-
-# The fused bond pass (systems/kernels/bond_step.py) updates a chunk of bonds
-# in one loop over dozens of scratch rows; LLVM's loop vectoriser refuses
-# loops that need more than 128 run-time overlap checks of their arrays (one
-# per pair of rows), which that loop does. Raising the limit lets it be
-# vectorised (SIMD over bonds, the same IEEE arithmetic: the same bits).
-llvmlite.binding.set_option("viscobond", "--vectorize-memory-check-threshold=4096")
 
 
 @numba.njit(cache=True, inline="always")
@@ -96,18 +88,26 @@ def compose(w1, q1, w2, q2):
 
 
 @numba.njit(cache=True, inline="always")
-def onto(m, n):
+def onto(m, n, general=True):
     """The unit quaternion of the shortest rotation taking unit vector m onto
     unit vector n (about m x n; a half turn about an axis normal to m when
-    n = -m): (1 + m.n, m x n) normalised."""
+    n = -m): (1 + m.n, m x n) normalised. ``general`` (a constant) False
+    leaves out the half turn (no branch: a loop of it vectorises); the result
+    is then right where m.n > -1 + 1e-12, which :func:`regular` tells."""
     c = dot(m, n)
-    if c > -1.0 + 1e-12:
+    if not general or regular(c):
         a = vcross(m, n)
         f = 1.0 / math.sqrt(2.0 * (1.0 + c))
         return (1.0 + c) * f, scale(f, a)
     e = (1.0, 0.0, 0.0) if abs(m[0]) < 0.9 else (0.0, 1.0, 0.0)
     u = vcross(m, e)
     return 0.0, scale(1.0 / math.sqrt(dot(u, u)), u)
+
+
+@numba.njit(cache=True, inline="always")
+def regular(c):
+    """Whether onto(m, n) with m.n = c is the rotation about m x n (not the half turn)."""
+    return c > -1.0 + 1e-12
 
 
 @numba.njit(cache=True, inline="always")

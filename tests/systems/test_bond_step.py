@@ -88,6 +88,33 @@ def test_fused_pass_with_large_rotations_is_the_unfused_pipeline_bit_for_bit():
         np.testing.assert_array_equal(got[c], want[c], err_msg=c)
 
 
+def test_fused_pass_with_half_turns_is_the_unfused_pipeline_bit_for_bit():
+    """Bonds whose stored normal points against the current one (the frame
+    turns by a half turn: onto's other branch) leave the fused pass's
+    vectorised loop and are redone with the general formulas: still the
+    unfused pipeline's bits."""
+    def flipped():
+        p, b = block(seed=5)
+        rng = np.random.default_rng(6)
+        b.sigma_max = 1e12
+        p.velocity[:] = 0.0  # at rest: the flipped normals stay exactly opposed
+        p.angular_velocity[:] = 0.0
+        flip = np.arange(len(b)) % 3 == 0
+        b.normal[flip] *= -1.0
+        b.force_tangential = rng.normal(0, 1e-3, (len(b), 3))  # state the frame turns
+        b.moment_tangential = rng.normal(0, 1e-7, (len(b), 3))
+        return p, b, flip
+
+    p, b, flip = flipped()
+    n = p.position[b.j] - p.position[b.i]
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    assert ((b.normal * n).sum(1)[flip] <= -1.0 + 1e-15).all()
+    want = run(*flipped()[:2], Maxwell("exponential"), fuse=False, steps=5)
+    got = run(*flipped()[:2], Maxwell("exponential"), fuse=True, steps=5)
+    for c in COLUMNS:
+        np.testing.assert_array_equal(got[c], want[c], err_msg=c)
+
+
 def test_parallel_pass_is_deterministic_across_thread_counts(monkeypatch):
     """Small blocks (8 bonds) and the parallel kernel forced: 1 and 2 threads
     give identical bits; against the serial unfused order they differ only by
