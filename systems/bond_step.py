@@ -5,9 +5,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from components.bonds import bond_length
 from engine.system import System
 from systems.bond_laws.maxwell import Maxwell
+from systems.kernels.bond_kinematics import bond_lengths
 from systems.kernels.bond_laws.maxwell import COEFFICIENTS, maxwell_coefficient_table
 from systems.kernels.bond_step import (CHUNK, ROWS, STRIDE, colour_blocks, maxwell_step,
                                       maxwell_step_parallel, morton_codes)
@@ -141,11 +141,7 @@ class BondStep(System):
         """Refresh ``bonds.length`` (a function of the positions) for whoever
         reads it after the run; the other work columns are not kept."""
         p, b = scene.tables["particles"], scene.tables["bonds"]
-        live = b.intact
-        i, j = b.i[live], b.j[live]
-        with np.errstate(all="ignore"):  # a run stopped by non-finite values gets nan
-            b.length[live] = bond_length(np.linalg.norm(p.position[j] - p.position[i], axis=1),
-                                         p.radius[i], p.radius[j], b.radius[live])
+        bond_lengths(p.position, p.radius, b.i, b.j, b.radius, b.intact, b.length)
 
     def run(self, view):
         p, b = view.particles, view.bonds

@@ -33,6 +33,23 @@ def half_tan_ratio(a2):
 
 
 @numba.njit(cache=True, inline="always")
+def bond_length(dist, r1, r2, rb):
+    """L_b = d - sqrt(r1^2 - R_b^2) - sqrt(r2^2 - R_b^2) (SPEC.md) [m]."""
+    return dist - math.sqrt(r1 ** 2 - rb * rb) - math.sqrt(r2 ** 2 - rb * rb)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def bond_lengths(position, particle_radius, i, j, bond_radius, intact, length):
+    """bond_length of every intact bond from the positions, into length (nb,)."""
+    for b in range(i.shape[0]):
+        if intact[b]:
+            p, q = i[b], j[b]
+            rc = sub(row(position, q), row(position, p))
+            length[b] = bond_length(math.sqrt(dot(rc, rc)), particle_radius[p],
+                                    particle_radius[q], bond_radius[b])
+
+
+@numba.njit(cache=True, inline="always")
 def motion(xp, xq, vp, vq, wp, wq, n_prev, dt, series=False):
     """One bond's kinematics over the step (the formulas of bond_kinematics),
     from its particles' positions and half-step velocities (tuples) and the
@@ -116,9 +133,7 @@ def bond_kinematics(position, velocity, angular_velocity, particle_radius, i, j,
         n, dist, dd_n, dd_t, dphi_n, dphi_t, w, quat, _ = motion(
             row(position, p), row(position, q), row(velocity, p), row(velocity, q),
             row(angular_velocity, p), row(angular_velocity, q), row(normal, b), dt)
-        rb = bond_radius[b]
-        length[b] = (dist - math.sqrt(particle_radius[p] ** 2 - rb * rb)
-                     - math.sqrt(particle_radius[q] ** 2 - rb * rb))
+        length[b] = bond_length(dist, particle_radius[p], particle_radius[q], bond_radius[b])
         put(normal, b, n)
         put(increment_normal, b, dd_n)
         put(increment_tangential, b, dd_t)
