@@ -38,7 +38,10 @@ log(step_s) against log(bonds) over the sizes with 1e4 <= bonds <= 1.1e6
 30^3 (smoke: the largest size), its median time per step and its state
 after ``NUMPY_STEPS`` steps against viscobond's after the same steps (relative
 difference, max |a - b| / max |b| per quantity, positions as displacements);
-the JIT compile time (a subprocess with NUMBA_CACHE_DIR a fresh empty
+the cost of memory order: the compare size built as is and with its
+particles and bonds shuffled (``shuffle=SHUFFLE``), timed in alternating
+chunks, with their kinetic energies after the same steps (the physics is
+the same: they agree to round-off); the JIT compile time (a subprocess with NUMBA_CACHE_DIR a fresh empty
 folder steps a 16^3 block, which reaches the parallel kernels: the first
 ``run`` less the same run on a second scene; not in smoke) and the cached
 load time (the same with the normal cache); the resident memory of a
@@ -107,6 +110,8 @@ MIN_CHUNK = 20
 FIT_BONDS = (1e4, 1.1e6)
 #: the memory targets [bytes per bond, bytes per particle] the tables are compared with
 MEMORY_LIMITS = (500, 300)
+#: seed of the shuffled particle and bond order of the locality check
+SHUFFLE = 1
 #: (label, peer, threads or ranks)
 PEERS = (("YADE -j1", "yade", 1), ("YADE -j2", "yade", 2), ("LAMMPS 1 rank", "lammps", 1),
          ("LAMMPS 2 ranks", "lammps", 2))
@@ -122,11 +127,12 @@ def law():
     return Maxwell(relaxation=RELAXATION)
 
 
-def scene(n, seed=0):
+def scene(n, seed=0, shuffle=None):
     """The block of :func:`studies.peers.block` as a viscobond Scene with the
     full pipeline: kinematics, Maxwell (exponential relaxation, infinite
-    viscosity), breakage with strengths :data:`STRENGTH`, leapfrog."""
-    s = peers.viscobond_scene(n, seed, law=law())
+    viscosity), breakage with strengths :data:`STRENGTH`, leapfrog;
+    ``shuffle``: see :func:`studies.peers.viscobond_scene`."""
+    s = peers.viscobond_scene(n, seed, law=law(), shuffle=shuffle)
     s.bonds.sigma_max = STRENGTH
     s.bonds.tau_max = STRENGTH
     s.pipeline = default_pipeline(s, law=law())
@@ -193,6 +199,26 @@ def measure(n, chunk_s, repeats):
                 active=[repr(a) for a in plan.active],
                 searches=[repr(r.system) for r in plan.rows
                           if type(r.system).__name__ in ("NeighbourSearch", "ContactForce")])
+
+
+def shuffled(n, chunk_s, repeats):
+    """The n^3 block as built and with its particles and bonds shuffled
+    (:data:`SHUFFLE`), stepped in alternating timed chunks: (median seconds
+    per step ordered, shuffled, the relative difference of their kinetic
+    energies after the same steps)."""
+    ordered, mixed = scene(n), scene(n, shuffle=SHUFFLE)
+    for s in (ordered, mixed):
+        s.run(steps=0, dt=peers.DT, progress=False)
+        steps_timed(s, WARM, 1)
+    chunk = max(MIN_CHUNK, int(round(chunk_s / steps_timed(mixed, WARM, 1)[0])))
+    steps_timed(ordered, WARM, 1)
+    times = ([], [])
+    for _ in range(repeats):
+        for s, t in zip((ordered, mixed), times):
+            t.extend(steps_timed(s, chunk, 1))
+    e = kinetic_energy(ordered)
+    return (float(np.median(times[0])), float(np.median(times[1])),
+            abs(kinetic_energy(mixed) - e) / e)
 
 
 def relative(a, b):
@@ -388,7 +414,7 @@ def run(out=".", smoke=False):
     ``peer_kinetic_energy``, ``peer_kinetic_energy_relative_difference``,
     ``viscobond_over_peer``. Coordinates ``bonds``, ``particles`` along size.
     attrs: threads, machine, scene and law, plan and fused system, scaling
-    exponent, numpy, one-thread, JIT and memory results, ratios.
+    exponent, numpy, shuffled-order, one-thread, JIT and memory results, ratios.
     """
     os.makedirs(out, exist_ok=True)
     clock = perf_counter()
@@ -403,6 +429,7 @@ def run(out=".", smoke=False):
         rows.append(measure(n, CHUNK_S[mode], REPEATS[mode]))
         gc.collect()
     numpy_step, numpy_diffs = numpy_compare(compare)
+    in_order, out_of_order, shuffle_diff = shuffled(compare, CHUNK_S[mode], REPEATS[mode])
     serial, energy = one_thread(COMPARE, PEER_STEPS) if not smoke else (math.nan, math.nan)
     jit = run_probe(None, fresh_cache=True) if not smoke else {}
     memory_size = max(*sizes, JIT_SIZE)  # in smaller ones the interpreter's own memory shows
@@ -443,6 +470,9 @@ def run(out=".", smoke=False):
         numpy_max_relative_difference=max(numpy_diffs.values()),
         viscobond_over_numpy=rate / numpy_rate,
         one_thread_step_s=serial, parallel_speedup=serial / at["step_s"],
+        shuffle_seed=SHUFFLE, ordered_step_s=in_order, shuffled_step_s=out_of_order,
+        shuffled_over_ordered=out_of_order / in_order,
+        shuffled_kinetic_energy_relative_difference=shuffle_diff,
         peer_steps=PEER_STEPS, viscobond_kinetic_energy=energy,
         viscobond_over_lammps_2_ranks=rate / peer_rate["LAMMPS 2 ranks"],
         viscobond_over_yade_best=rate / yade_best,
@@ -564,6 +594,10 @@ def _summary(ds):
           f"{a['memory_limit_bytes_per_particle']} B/particle), peak "
           f"{a['peak_rss_growth_per_bond']:.0f} B/bond, with the refusal check "
           f"{a['peak_rss_growth_per_bond_with_check']:.0f} B/bond")
+    print(f"  particles and bonds shuffled at {n}^3: {1e3 * a['shuffled_step_s']:.2f} ms/step "
+          f"against {1e3 * a['ordered_step_s']:.2f} in order (x{a['shuffled_over_ordered']:.2f}, "
+          f"alternating chunks); kinetic energies agree to "
+          f"{a['shuffled_kinetic_energy_relative_difference']:.2g}")
     if not a["smoke"]:
         print(f"  1 thread at {n}^3: {1e3 * a['one_thread_step_s']:.2f} ms/step; parallel "
               f"speed-up x{a['parallel_speedup']:.2f} at {a['threads']} threads")

@@ -279,18 +279,26 @@ def run_lammps(n, steps, seed=0, ranks=1, repeats=3, timeout=None):
     return result
 
 
-def viscobond_scene(n, seed=0, law=None):
+def viscobond_scene(n, seed=0, law=None, shuffle=None):
     """The block as a viscobond Scene (bonds with ``length="centre"``, the
-    ``Elastic`` law unless ``law`` is given, no breakage, no damping)."""
+    ``Elastic`` law unless ``law`` is given, no breakage, no damping).
+    ``shuffle`` (a seed): the same block with its particles and its bonds
+    each in a random order (the physics unchanged, memory order lost)."""
     from components import Bonds, Particles
     from engine import Scene, default_pipeline
     from systems.bond_laws import Elastic
 
     b = block(n, seed)
+    positions, velocities, pairs = b["positions"], b["velocities"], b["pairs"]
+    if shuffle is not None:
+        rng = np.random.default_rng(shuffle)
+        order = rng.permutation(len(positions))  # new particle k is old order[k]
+        positions, velocities = positions[order], velocities[order]
+        pairs = np.argsort(order)[pairs][rng.permutation(len(pairs))]
     particles = Particles()
-    particles.add(position=b["positions"], radius=b["radius"], density=b["density"],
-                  velocity=b["velocities"])
-    bonds = Bonds.from_pairs(particles, b["pairs"], radius_ratio=BOND_RATIO, young=b["young"],
+    particles.add(position=positions, radius=b["radius"], density=b["density"],
+                  velocity=velocities)
+    bonds = Bonds.from_pairs(particles, pairs, radius_ratio=BOND_RATIO, young=b["young"],
                              poisson=b["poisson"], length="centre")
     scene = Scene(particles, bonds, seed=seed)
     scene.pipeline = default_pipeline(scene, law=Elastic() if law is None else law,

@@ -72,6 +72,28 @@ def test_numpy_step_agrees_with_viscobond(smoke):
     assert ds.attrs["compare_size"] == max(benchmark.SMOKE_SIZES)
 
 
+def test_shuffled_block_is_the_same_physics(smoke):
+    """The block with its particles and bonds shuffled (the locality check's
+    scene) steps to the same state as in order, particle for particle, to
+    round-off: here at 16^3 (11,520 bonds: blocks, colours, Z-order), and in
+    the study's own check at the smoke size."""
+    _, ds, _ = smoke
+    assert ds.attrs["shuffled_kinetic_energy_relative_difference"] <= 1e-12
+    assert ds.attrs["shuffled_step_s"] > 0 and ds.attrs["ordered_step_s"] > 0
+    n = 16
+    ordered, mixed = benchmark.scene(n), benchmark.scene(n, shuffle=benchmark.SHUFFLE)
+    order = np.random.default_rng(benchmark.SHUFFLE).permutation(n**3)
+    assert not np.array_equal(mixed.particles.position, ordered.particles.position)
+    np.testing.assert_array_equal(mixed.particles.position, ordered.particles.position[order])
+    start = mixed.particles.position.copy()
+    for s in (ordered, mixed):
+        s.run(steps=30, dt=1e-7, progress=False)
+    for c in ("position", "velocity", "angular_velocity"):
+        want, got = getattr(ordered.particles, c)[order], getattr(mixed.particles, c)
+        ref = want - start if c == "position" else want  # positions: the displacements
+        assert np.abs(got - want).max() <= 1e-12 * np.abs(ref).max() + 1e-300, c
+
+
 def test_plan_is_fused_and_has_no_neighbour_search(smoke):
     """The shares of each size sum to 1 (the engine loop included); the
     fused bond pass and the leapfrog run, and no neighbour search or contact."""
