@@ -43,15 +43,13 @@ from importlib import metadata
 import netCDF4
 import numpy as np
 
+from engine.records import ROWS
 from engine.triggers import always
 
 #: Version of the checkpoint layout; load refuses others.
 FORMAT = 1
 #: Attributes every Table instance has; the others are saved as its extras.
 _TABLE_ATTRS = {"_columns", "_data", "initialised", "version"}
-#: Entity dimension of each table's rows (the table name where absent).
-_ROWS = {"particles": "particle", "bonds": "bond", "walls": "wall", "contacts": "contact",
-         "wall_contacts": "wall_contact"}
 
 
 class CheckpointError(ValueError):
@@ -130,7 +128,7 @@ def _write_table(group, table):
                      "version": int(table.version), "stored": " ".join(table.stored),
                      "initialised": " ".join(c.name for c in table.schema
                                              if c.name in table.initialised)})
-    rows = _ROWS.get(table.name, table.name)
+    rows = ROWS.get(table.name, table.name)
     group.createDimension(rows, len(table))
     for name in table.stored:
         column = table.column(name)

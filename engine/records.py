@@ -10,8 +10,12 @@ import xarray as xr
 
 #: Dimension names of a column's per-row shape.
 _ROW_DIMS = {(): (), (3,): ("xyz",), (3, 3): ("xyz", "xyz_")}
-#: Entity dimension of each table.
-ENTITY_DIM = {"particles": "particle", "bonds": "bond", "walls": "wall"}
+#: What a row of each table is: its dimension in files, its name in messages
+#: (underscores as spaces).
+ROWS = {"particles": "particle", "bonds": "bond", "walls": "wall", "contacts": "contact",
+        "wall_contacts": "wall_contact"}
+#: Entity dimension of each table a Recorder samples (those of fixed rows).
+ENTITY_DIM = {t: ROWS[t] for t in ("particles", "bonds", "walls")}
 
 
 def variable_dims(table: str, column) -> tuple[str, ...]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from engine.records import ROWS
 from engine.triggers import Trigger, always
 
 
@@ -193,5 +194,4 @@ class View:
 
 def entity(table: str) -> str:
     """What a row of ``table`` is called in messages ("particle", "bond", ...)."""
-    return {"particles": "particle", "bonds": "bond", "walls": "wall", "contacts": "contact",
-            "wall_contacts": "wall contact"}.get(table, table)
+    return ROWS.get(table, table).replace("_", " ")

@@ -34,29 +34,31 @@ fixed per-thread chunk scratch apart).
 
 Once per run: the scaling exponent, the least-squares slope of
 log(step_s) against log(bonds) over the sizes with 1e4 <= bonds <= 1.1e6
-(smoke: all sizes); the numpy step (studies.numpy_reference.NumpyStep) at
-30^3 (smoke: the largest size), its median time per step and its state
-after ``NUMPY_STEPS`` steps against viscobond's after the same steps (relative
-difference, max |a - b| / max |b| per quantity, positions as displacements);
-the cost of memory order: the compare size built as is and with its
-particles and bonds shuffled (``shuffle=SHUFFLE``), timed in alternating
-chunks, with their kinetic energies after the same steps (the physics is
-the same: they agree to round-off); the JIT compile time (a subprocess with NUMBA_CACHE_DIR a fresh empty
-folder steps a 16^3 block, which reaches the parallel kernels: the first
-``run`` less the same run on a second scene; not in smoke) and the cached
-load time (the same with the normal cache); the resident memory of a
-subprocess that builds and steps the largest size (at least 16^3, below
-which the interpreter's own allocations show): the growth of VmRSS over
-the RSS after imports and warm-up, and the peak growth (VmHWM, reset after
-the warm-up, with and without the one-off refusal check); in full mode 30^3
-at 1 thread (numba.set_num_threads, restored after) for the parallel
-speed-up, run for ``PEER_STEPS`` steps to give the kinetic energy the peers
-are compared with; and, last (so nothing overlaps), the peers when
-installed (studies.peers.available()): YADE with 1 and 2 threads and
-LAMMPS with 1 and 2 ranks, each in its own subprocess on the same 30^3 block
-for ``PEER_STEPS`` steps, their bond updates per second and kinetic energy
-after those steps against viscobond's. The study installs nothing: YADE is
-``apt-get install yade``, LAMMPS ``pip install lammps mpich``.
+(smoke: all sizes); the numpy step (studies.numpy_reference.NumpyStep)
+at 30^3 (smoke: the largest size), its median time per step and its
+state after ``NUMPY_STEPS`` steps against viscobond's after the same
+steps (relative difference, max |a - b| / max |b| per quantity,
+positions as displacements); the cost of memory order: the compare size
+built as is and with its particles and bonds shuffled
+(``shuffle=SHUFFLE``), timed in alternating chunks, with their kinetic
+energies after the same steps (the physics is the same: they agree to
+round-off); the JIT compile time (a subprocess with NUMBA_CACHE_DIR a
+fresh empty folder steps a 16^3 block, which reaches the parallel
+kernels: the first ``run`` less the same run on a second scene; not in
+smoke) and the cached load time (the same with the normal cache); the
+resident memory of a subprocess that builds and steps the largest size
+(at least 16^3, below which the interpreter's own allocations show): the
+growth of VmRSS over the RSS after imports and warm-up, and the peak
+growth (VmHWM, reset after the warm-up, with and without the one-off
+refusal check); in full mode 30^3 at 1 thread (numba.set_num_threads,
+restored after) for the parallel speed-up, run for ``PEER_STEPS`` steps
+to give the kinetic energy the peers are compared with; and, last (so
+nothing overlaps), the peers when installed (studies.peers.available()):
+YADE with 1 and 2 threads and LAMMPS with 1 and 2 ranks, each in its own
+subprocess on the same 30^3 block for ``PEER_STEPS`` steps, their bond
+updates per second and kinetic energy after those steps against
+viscobond's. The study installs nothing: YADE is ``apt-get install
+yade``, LAMMPS ``pip install lammps mpich``.
 
 All of it runs at numba's current thread count (``viscobond study benchmark
 --threads N`` sets it), recorded in the attrs.
@@ -209,9 +211,8 @@ def shuffled(n, chunk_s, repeats):
     ordered, mixed = scene(n), scene(n, shuffle=SHUFFLE)
     for s in (ordered, mixed):
         s.run(steps=0, dt=peers.DT, progress=False)
-        steps_timed(s, WARM, 1)
-    chunk = max(MIN_CHUNK, int(round(chunk_s / steps_timed(mixed, WARM, 1)[0])))
-    steps_timed(ordered, WARM, 1)
+        warm = steps_timed(s, WARM, 2)[1]  # the first chunk loads the kernels
+    chunk = max(MIN_CHUNK, int(round(chunk_s / warm)))  # the shuffled block's
     times = ([], [])
     for _ in range(repeats):
         for s, t in zip((ordered, mixed), times):

@@ -43,3 +43,18 @@ def run_study_cli(name, out):
         patch.setitem(studies.STUDIES, name, keep)
         assert main(["study", name, "--smoke", "--out", str(out)]) == 0
     return returned["ds"], printed.getvalue()
+
+
+def snapshot(scene):
+    """A copy of every stored column of every table of a scene."""
+    return {(t, c): a.copy() for t, table in scene.tables.items()
+            for c, a in table._data.items()}
+
+
+def assert_unchanged(scene, before):
+    """No table changed (and the clock did not move) since ``snapshot``."""
+    assert scene.step == 0
+    now = snapshot(scene)
+    assert now.keys() == before.keys()
+    for key, a in before.items():
+        assert np.array_equal(now[key], a, equal_nan=True), key

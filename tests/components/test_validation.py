@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from components import Bonds, Particles
+from conftest import assert_unchanged, snapshot
 from components.contacts import Contacts, Walls
 from engine import PipelineError, Scene, TableError, check, default_pipeline, every
 from systems import (BondBreakage, BondForce, BondKinematics, ContactForce, Gravity, Leapfrog,
@@ -34,20 +35,6 @@ def chain(n=4, **bond):
     return scene
 
 
-def snapshot(scene):
-    return {(t, c): a.copy() for t, table in scene.tables.items()
-            for c, a in table._data.items()}
-
-
-def unchanged(scene, before):
-    """No table changed (and the clock did not move) after a refused run."""
-    assert scene.step == 0
-    now = snapshot(scene)
-    assert now.keys() == before.keys()
-    for key, a in before.items():
-        assert np.array_equal(now[key], a, equal_nan=True), key
-
-
 def refused_before_step_0(scene, error, *words, insist=False):
     """``scene.plan()`` and ``scene.run`` raise ``error`` naming ``words``,
     and the run changes nothing."""
@@ -59,7 +46,7 @@ def refused_before_step_0(scene, error, *words, insist=False):
     for err in (plan, run):
         for w in words:
             assert w in str(err.value), (w, str(err.value))
-    unchanged(scene, before)
+    assert_unchanged(scene, before)
 
 
 # -- column values ----------------------------------------------------------------------
@@ -429,7 +416,7 @@ def test_run_refuses_unknown_keywords(kwargs):
     before = snapshot(scene)
     with pytest.raises(TypeError, match="unexpected keyword argument"):
         scene.run(**{"steps": 3, "dt": 1e-8, **kwargs})
-    unchanged(scene, before)
+    assert_unchanged(scene, before)
 
 
 @pytest.mark.parametrize("dt", [0.0, -1e-8, np.nan, np.inf, "1e-8", None])
@@ -438,7 +425,7 @@ def test_run_refuses_a_bad_dt(dt):
     before = snapshot(scene)
     with pytest.raises(ValueError, match="dt must be"):
         scene.run(steps=3, dt=dt)
-    unchanged(scene, before)
+    assert_unchanged(scene, before)
 
 
 def test_pipeline_entries_must_be_systems_with_triggers():

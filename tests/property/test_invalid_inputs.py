@@ -29,6 +29,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from components import Bonds, Particles
+from conftest import assert_unchanged, snapshot
 from engine import Scene, TableError, default_pipeline
 from systems import BondBreakage, LocalDamping, NeighbourSearch
 from systems.bond_laws import Burgers, Maxwell
@@ -84,19 +85,6 @@ def scene_of(particles, pairs, bonds):
     scene = Scene(p, b)
     scene.pipeline = default_pipeline(scene, law=Maxwell("exponential"))
     return scene
-
-
-def snapshot(scene):
-    return {(t, c): a.copy() for t, table in scene.tables.items()
-            for c, a in table._data.items()}
-
-
-def assert_unchanged(scene, before):
-    assert scene.step == 0
-    now = snapshot(scene)
-    assert now.keys() == before.keys()
-    for key, a in before.items():
-        assert np.array_equal(now[key], a, equal_nan=True), key
 
 
 def refused_when_added(particles, pairs, bonds, table, column, bad):
