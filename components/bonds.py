@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from engine.table import Column, Table, TableError
+from viscobond.engine.table import Column, Table, TableError
 
 _VEC = dict(shape=(3,), default=0.0, check="finite")
 
@@ -35,7 +35,7 @@ class Bonds(Table):
 
     Examples
     --------
-    >>> from components import Particles
+    >>> from viscobond.components import Particles
     >>> p = Particles()
     >>> p.add(position=[[0, 0, 0], [2e-3, 0, 0]], radius=1e-3, density=2500.0)
     range(0, 2)
@@ -112,7 +112,7 @@ class Bonds(Table):
         """Bond every pair whose surface gap |x_j - x_i| - r_i - r_j is at most
         ``tolerance`` [m] (negative: only pairs overlapping by more than that).
         Options as for :meth:`add_pairs`."""
-        from systems.kernels.neighbour_search import pairs_within_gap
+        from viscobond.systems.kernels.neighbour_search import pairs_within_gap
 
         if not (isinstance(tolerance, (int, float, np.floating, np.integer))
                 and not isinstance(tolerance, bool) and np.isfinite(tolerance)):

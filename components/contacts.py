@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from engine.table import Column, Table, TableError
+from viscobond.engine.table import Column, Table, TableError
 
 _HISTORY = Column("spring", shape=(3,), unit="N", default=0.0,
                   doc="tangential spring force on the particle (contact history)")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from engine.table import Column, Table, TableError
+from viscobond.engine.table import Column, Table, TableError
 
 
 class Particles(Table):

@@ -43,8 +43,8 @@ from importlib import metadata
 import netCDF4
 import numpy as np
 
-from engine.records import ROWS
-from engine.triggers import always
+from viscobond.engine.records import ROWS
+from viscobond.engine.triggers import always
 
 #: Version of the checkpoint layout; load refuses others.
 FORMAT = 1
@@ -83,7 +83,7 @@ def save(scene, path) -> None:
 
 def load(path):
     """The Scene saved in ``path`` by :func:`save`."""
-    from engine.scene import Scene
+    from viscobond.engine.scene import Scene
 
     path = os.fspath(path)
     with netCDF4.Dataset(path) as nc:

@@ -9,7 +9,7 @@ import sys
 
 
 def _study(name, out, smoke, threads):
-    import studies
+    from viscobond import studies
 
     if threads:
         import numba
@@ -23,14 +23,14 @@ def _study(name, out, smoke, threads):
 
 
 def _scenes_of(script):
-    from engine import Scene
+    from viscobond.engine import Scene
 
     namespace = runpy.run_path(script, run_name="__viscobond_plan__")
     return [v for v in namespace.values() if isinstance(v, Scene)]
 
 
 def _render(args):
-    from studies import visual
+    from viscobond.studies import visual
 
     times = args.time
     if times is not None and times != ["all"]:
@@ -131,7 +131,7 @@ def main(argv=None):
 
     args = parser.parse_args(argv)
     if args.command == "demo":
-        import studies
+        from viscobond import studies
 
         _study(studies.DEMO, args.out, False, 0)
     elif args.command == "study":
@@ -139,7 +139,7 @@ def main(argv=None):
     elif args.command == "sweep":
         import importlib
 
-        result = importlib.import_module("studies.sweep").run_script(
+        result = importlib.import_module("viscobond.studies.sweep").run_script(
             args.script, args.grid, out=args.out, scheduler=args.scheduler,
             workers=args.workers, threads=args.threads)
         print(f"results in {os.path.abspath(args.out)}")

@@ -34,14 +34,14 @@ def default_pipeline(scene, law=None, breakage=True, damping=0.0, gravity=None, 
 
     Examples
     --------
-    >>> from engine import Scene
+    >>> from viscobond.engine import Scene
     >>> default_pipeline(Scene(), breakage=False)
     [BondKinematics(), BondForce(Maxwell(relaxation='explicit', relax_moments=False)), Leapfrog()]
     """
-    from systems import (BondBreakage, BondForce, BondKinematics, ContactForce, Gravity,
+    from viscobond.systems import (BondBreakage, BondForce, BondKinematics, ContactForce, Gravity,
                          Leapfrog, LocalDamping, NeighbourSearch, WallMotion)
-    from engine.pipeline import flag
-    from systems.bond_laws import Maxwell
+    from viscobond.engine.pipeline import flag
+    from viscobond.systems.bond_laws import Maxwell
 
     pipeline = []
     if contact is not None:

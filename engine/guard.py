@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from engine.system import NonFiniteError, entity
+from viscobond.engine.system import NonFiniteError, entity
 
 
 class RunawayError(NonFiniteError):
@@ -175,7 +175,7 @@ def likely_cause(scene, dt: float, positions, table=None, row=None) -> str:
     particle positions where the run started, which are finite). Neither
     found, it says so, and what the estimate leaves out.
     """
-    from engine.timestep import bond_laws, critical_timestep
+    from viscobond.engine.timestep import bond_laws, critical_timestep
 
     causes = []
     bonds = scene.tables.get("bonds")

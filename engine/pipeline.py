@@ -56,7 +56,7 @@ class Plan:
 def fused(active):
     """``active`` with each run of consecutive systems that fuse (see
     :meth:`engine.System.fuse`) replaced by their fused system."""
-    from engine.triggers import always
+    from viscobond.engine.triggers import always
 
     out = []
     for s in active:
@@ -113,8 +113,8 @@ def check(pipeline, tables) -> Plan:
     longer exists, ...), but those a running system rebuilds itself (a
     neighbour list). All before any step.
     """
-    from engine.system import System
-    from engine.triggers import Trigger
+    from viscobond.engine.system import System
+    from viscobond.engine.triggers import Trigger
 
     for k, s in enumerate(pipeline):
         if not isinstance(s, System):

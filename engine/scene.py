@@ -9,11 +9,11 @@ from time import perf_counter
 import numpy as np
 from tqdm.auto import tqdm
 
-from engine import checkpoint as _checkpoint
-from engine.guard import Guard, likely_cause
-from engine.pipeline import Plan, check
-from engine.system import Clock, NonFiniteError, View
-from engine.table import Table
+from viscobond.engine import checkpoint as _checkpoint
+from viscobond.engine.guard import Guard, likely_cause
+from viscobond.engine.pipeline import Plan, check
+from viscobond.engine.system import Clock, NonFiniteError, View
+from viscobond.engine.table import Table
 
 
 class Scene:
@@ -30,9 +30,9 @@ class Scene:
 
     Examples
     --------
-    >>> from engine import Scene
-    >>> from components import Particles
-    >>> from systems import Gravity, Leapfrog
+    >>> from viscobond.engine import Scene
+    >>> from viscobond.components import Particles
+    >>> from viscobond.systems import Gravity, Leapfrog
     >>> scene = Scene(Particles())
     >>> _ = scene.particles.add(position=[0, 0, 0], radius=0.01, density=1000.0)
     >>> scene.pipeline = [Gravity((0, 0, -10.0)), Leapfrog()]
@@ -191,7 +191,7 @@ class Scene:
                 raise ValueError(f"Scene.run: dt must be a number > 0 or 'auto', got {dt!r}")
             if not (isinstance(safety, (int, float)) and 0 < safety <= 1):
                 raise ValueError(f"Scene.run: safety must be in (0, 1], got {safety!r}")
-            from engine.timestep import critical_timestep
+            from viscobond.engine.timestep import critical_timestep
 
             dt = safety * float(critical_timestep(self))
             insist = True  # below the estimate, which is below the known-unstable bound
@@ -320,7 +320,7 @@ class Scene:
 
     def _refuse_unstable(self, dt):
         """Raise ValueError if the bonds make ``dt`` certainly unstable."""
-        from engine.timestep import critical_timestep, unstable_step
+        from viscobond.engine.timestep import critical_timestep, unstable_step
 
         bonds = self.tables.get("bonds")
         key = (tuple((name, id(t), t.version) for name, t in self.tables.items()),

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from engine.records import ROWS
-from engine.triggers import Trigger, always
+from viscobond.engine.records import ROWS
+from viscobond.engine.triggers import Trigger, always
 
 
 class NonFiniteError(FloatingPointError):

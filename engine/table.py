@@ -162,7 +162,7 @@ class Table:
 
     Examples
     --------
-    >>> from components import Particles
+    >>> from viscobond.components import Particles
     >>> p = Particles()
     >>> p.add(position=[[0, 0, 0], [1, 0, 0]], radius=0.5, density=1000.0)
     range(0, 2)

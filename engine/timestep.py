@@ -217,7 +217,7 @@ def _burgers_rate(E, eta, EK, etaK):
 
 def bond_laws(scene):
     """The laws of the scene's BondForce systems."""
-    from systems.bond_force import BondForce
+    from viscobond.systems.bond_force import BondForce
 
     return [s.law for s in scene.pipeline if isinstance(s, BondForce)]
 
@@ -258,8 +258,8 @@ def critical_timestep(scene, law=None, iterations: int = 40) -> CriticalStep:
     REFERENCE.md's 2 sqrt(m / k_a), exactly.
 
     >>> import numpy as np
-    >>> from components import Bonds, Particles
-    >>> from engine import Scene, default_pipeline
+    >>> from viscobond.components import Bonds, Particles
+    >>> from viscobond.engine import Scene, default_pipeline
     >>> p = Particles()
     >>> p.add(position=[[0, 0, 0], [2e-3, 0, 0]], radius=1e-3, density=2500.0)
     range(0, 2)
@@ -305,7 +305,7 @@ class _Namespace:
 
 def _bonded(scene, law):
     """The intact bonds' data, scales and mass-normalised blocks."""
-    from systems.bond_laws import Burgers, Elastic, KelvinVoigt, Maxwell
+    from viscobond.systems.bond_laws import Burgers, Elastic, KelvinVoigt, Maxwell
 
     laws = bond_laws(scene) if law is None else [law]
     bonds = scene.tables.get("bonds")
@@ -374,7 +374,7 @@ def _known_unstable(ns):
 def _rates(ns, bound, iterations):
     """Per law with a viscous limit: (rate per bond for the estimate (None
     unless ``bound`` is given), known-unstable step per bond)."""
-    from systems.bond_laws import Burgers, KelvinVoigt, Maxwell
+    from viscobond.systems.bond_laws import Burgers, KelvinVoigt, Maxwell
 
     i, j, st = ns.i, ns.j, ns.st
     any_free = ns.trans_free | ns.rot_free

@@ -1,9 +1,9 @@
 """Ready-made studies: each builds scenes, runs them and returns one Dataset,
 writing its NetCDF and PNG files into an output folder."""
 
-from studies import (benchmark, ballistic, cantilever, compare_laws, compression, stability,
-                     stress, work_precision)
-from studies.sweep import sweep  # noqa: F401  (studies.sweep: the function)
+from viscobond.studies import (benchmark, ballistic, cantilever, compare_laws, compression,
+                               stability, stress, work_precision)
+from viscobond.studies.sweep import sweep  # noqa: F401  (studies.sweep: the function)
 
 #: ``viscobond study NAME`` runs STUDIES[NAME](out=..., smoke=...).
 STUDIES = {"ballistic": ballistic.run, "benchmark": benchmark.run, "cantilever": cantilever.run,

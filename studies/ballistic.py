@@ -10,11 +10,11 @@ import os
 
 import numpy as np
 
-from components import Particles
-from engine import Scene, every
-from studies.analysis import with_geometry
-from studies.plotting import figure, label_axes, save, style
-from systems import Gravity, Leapfrog, Recorder
+from viscobond.components import Particles
+from viscobond.engine import Scene, every
+from viscobond.studies.analysis import with_geometry
+from viscobond.studies.plotting import figure, label_axes, save, style
+from viscobond.systems import Gravity, Leapfrog, Recorder
 
 G = np.array([0.0, 0.0, -9.81])
 

@@ -82,11 +82,11 @@ import numba
 import numpy as np
 import xarray as xr
 
-from engine import default_pipeline
-from studies import peers
-from studies.numpy_reference import STATE, NumpyStep
-from studies.plotting import figure, label, save, style
-from systems.bond_laws import Maxwell
+from viscobond.engine import default_pipeline
+from viscobond.studies import peers
+from viscobond.studies.numpy_reference import STATE, NumpyStep
+from viscobond.studies.plotting import figure, label, save, style
+from viscobond.systems.bond_laws import Maxwell
 
 SIZES = (10, 16, 30, 50, 70)
 SMOKE_SIZES = (4, 6, 8)

@@ -101,12 +101,12 @@ import time as _time
 
 import numpy as np
 
-from components import Bonds, Particles
-from engine import Scene, Trigger, default_pipeline, every
-from studies.analysis import with_geometry
-from studies.plotting import figure, label, save, style
-from systems import LocalDamping, PointLoad, Recorder
-from systems.bond_laws import Maxwell
+from viscobond.components import Bonds, Particles
+from viscobond.engine import Scene, Trigger, default_pipeline, every
+from viscobond.studies.analysis import with_geometry
+from viscobond.studies.plotting import figure, label, save, style
+from viscobond.systems import LocalDamping, PointLoad, Recorder
+from viscobond.systems.bond_laws import Maxwell
 
 #: Material and geometry of the study (SI units): glass-like spheres of 1 mm,
 #: bonds of half the sphere radius, a soft (polymer-like) binder.

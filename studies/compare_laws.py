@@ -71,13 +71,13 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-import systems.bond_laws as bond_laws
-from components import Bonds, Particles
-from engine import Scene, System, default_pipeline, every
-from studies.analysis import bond_strain, with_geometry
-from studies.plotting import figure, label, save, style
-from systems import Leapfrog, PointLoad, Recorder
-from systems.bond_laws.base import RELAXATION, BondLaw
+import viscobond.systems.bond_laws as bond_laws
+from viscobond.components import Bonds, Particles
+from viscobond.engine import Scene, System, default_pipeline, every
+from viscobond.studies.analysis import bond_strain, with_geometry
+from viscobond.studies.plotting import figure, label, save, style
+from viscobond.systems import Leapfrog, PointLoad, Recorder
+from viscobond.systems.bond_laws.base import RELAXATION, BondLaw
 
 #: The pair (SI units): 1 mm spheres, a bond of half their radius, a soft binder.
 MATERIAL = {"radius": 1e-3, "radius_ratio": 0.5, "young": 1e8, "poisson": 0.3,

@@ -7,9 +7,10 @@ speed. Unbonded contacts (between fragments and with the walls) follow
 Hertz-Mindlin. The study records the wall reaction and the bonds' state and
 reports the force-displacement curve and the broken-bond fraction against the
 nominal strain (wall displacement over the agglomerate's diameter). It records
-the particle positions too, and writes the sphere and bond geometry into its
-NetCDF file, so that ``viscobond render compression.nc`` draws the crushing
-(bonds coloured by their strain; broken bonds hidden).
+the particle positions and the wall positions too, and writes the sphere,
+bond and wall geometry into its NetCDF file, so that ``viscobond render
+compression.nc`` draws the crushing seen from the side: the two walls, the
+intact bonds coloured by their strain and the broken ones thin and grey.
 """
 
 from __future__ import annotations
@@ -19,14 +20,14 @@ import time
 
 import numpy as np
 
-from components import Bonds, Particles, Walls
-from engine import Scene, default_pipeline, every
-from studies.analysis import broken_fraction, with_geometry
-from studies.packings import Sphere, random_dense
-from studies.plotting import figure, label_axes, save, style
-from systems import Recorder
-from systems.bond_laws import Maxwell
-from systems.contact_laws import HertzMindlin
+from viscobond.components import Bonds, Particles, Walls
+from viscobond.engine import Scene, default_pipeline, every
+from viscobond.studies.analysis import broken_fraction, with_geometry
+from viscobond.studies.packings import Sphere, random_dense
+from viscobond.studies.plotting import figure, label_axes, save, style
+from viscobond.systems import Recorder
+from viscobond.systems.bond_laws import Maxwell
+from viscobond.systems.contact_laws import HertzMindlin
 
 #: SI units: 1 mm glass-like spheres (+-20 %), a soft polymer binder whose
 #: relaxation time eta / E = 10 ms is of the order of the loading time.
@@ -89,7 +90,7 @@ def run(out=".", smoke=False, strain=None):
     ds["top_force"] = ds["wall_force"].isel(wall=1, xyz=2).assign_attrs(
         units="N", long_name="force on the top wall (compression > 0)")
     ds["broken_fraction"] = broken_fraction(ds)
-    ds = with_geometry(ds, scene.particles, scene.bonds)
+    ds = with_geometry(ds, scene.particles, scene.bonds, walls=scene.walls)
     ds.attrs.update(particles=len(scene.particles), bonds=len(scene.bonds), height_m=height,
                     speed_m_s=speed, run_time_s=elapsed)
     ds.to_netcdf(path)

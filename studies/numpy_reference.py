@@ -164,7 +164,7 @@ class NumpyStep:
 
     Examples
     --------
-    >>> from components import Bonds, Particles
+    >>> from viscobond.components import Bonds, Particles
     >>> p = Particles()
     >>> _ = p.add(position=[[0, 0, 0], [2e-3, 0, 0]], radius=1e-3, density=2500.0,
     ...           velocity=[[0, 0, 0], [1e-2, 0, 0]])

@@ -8,7 +8,7 @@ Every generator returns ``(position, radius)``: (n, 3) and (n,) float64 arrays
 
 Examples
 --------
->>> from components import Bonds, Particles
+>>> from viscobond.components import Bonds, Particles
 >>> position, radius = simple_cubic(1e-3, 2e-3, Box([0, 0, 0], [6e-3, 6e-3, 4e-3]))
 >>> particles = Particles()
 >>> particles.add(position=position, radius=radius, density=2500.0)
@@ -25,8 +25,8 @@ import math
 
 import numpy as np
 
-from systems.kernels.neighbour_search import pairs_within_gap
-from systems.kernels.packings import (BOX, CONVERGED, CYLINDER, FIRE_START, SPHERE,
+from viscobond.systems.kernels.neighbour_search import pairs_within_gap
+from viscobond.systems.kernels.packings import (BOX, CONVERGED, CYLINDER, FIRE_START, SPHERE,
                                       STEP_LIMIT, fire_relax, region_excess)
 
 # -- regions -------------------------------------------------------------------
@@ -468,7 +468,7 @@ def random_dense(region, radius, seed, *, fraction=None, count=None, tolerance=1
     0.5
     >>> bool(box.contains(x, r).all())
     True
-    >>> from systems.kernels.neighbour_search import pairs_within_gap
+    >>> from viscobond.systems.kernels.neighbour_search import pairs_within_gap
     >>> len(pairs_within_gap(x, r, -1e-3 * r.min()))  # pairs overlapping by 1e-3 r or more
     0
     """

@@ -56,12 +56,12 @@ import time as _time
 import numpy as np
 import xarray as xr
 
-from components import Bonds, Particles
-from engine import NonFiniteError, Scene, critical_timestep, default_pipeline
-from engine.timestep import bond_blocks
-from studies.analysis import bond_stiffness, table_energies
-from studies.plotting import figure, label, save, style
-from systems.bond_laws import Elastic, Maxwell
+from viscobond.components import Bonds, Particles
+from viscobond.engine import NonFiniteError, Scene, critical_timestep, default_pipeline
+from viscobond.engine.timestep import bond_blocks
+from viscobond.studies.analysis import bond_stiffness, table_energies
+from viscobond.studies.plotting import figure, label, save, style
+from viscobond.systems.bond_laws import Elastic, Maxwell
 
 RELAXATION = ("explicit", "exponential")
 #: energy growth factor above which a run counts as unstable

@@ -182,12 +182,12 @@ import numba
 import numpy as np
 import xarray as xr
 
-from components import Bonds, Particles
-from engine import NonFiniteError, Scene, critical_timestep, default_pipeline, every
-from studies.analysis import bond_stiffness, kinetic_energy, stored_energy
-from studies.plotting import figure, label, save, style
-from systems import Recorder
-from systems.bond_laws import Elastic, Maxwell
+from viscobond.components import Bonds, Particles
+from viscobond.engine import NonFiniteError, Scene, critical_timestep, default_pipeline, every
+from viscobond.studies.analysis import bond_stiffness, kinetic_energy, stored_energy
+from viscobond.studies.plotting import figure, label, save, style
+from viscobond.systems import Recorder
+from viscobond.systems.bond_laws import Elastic, Maxwell
 
 EPS = float(np.finfo(np.float64).eps)
 #: dt / critical_timestep of the elastic pair

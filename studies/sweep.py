@@ -63,8 +63,8 @@ did not start).
 
 Example::
 
-    from studies import sweep
-    from systems.bond_laws import Maxwell
+    from viscobond.studies import sweep
+    from viscobond.systems.bond_laws import Maxwell
 
     def build(law, viscosity):
         scene = ...                     # a scene with `law` and `viscosity`

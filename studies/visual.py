@@ -32,8 +32,8 @@ from types import SimpleNamespace
 import numpy as np
 import xarray as xr
 
-from studies import analysis
-from studies.analysis import with_geometry  # noqa: F401  (documented as visual.with_geometry)
+from viscobond.studies import analysis
+from viscobond.studies.analysis import with_geometry  # noqa: F401  (documented as visual.with_geometry)
 
 if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
     # without it VTK first tries X, warns "bad X server connection", then falls back

@@ -193,12 +193,12 @@ import xarray as xr
 from matplotlib.ticker import NullFormatter
 from scipy.linalg import expm, matrix_balance
 
-from components import Bonds, Particles
-from engine import NonFiniteError, Scene, critical_timestep, default_pipeline, every
-from studies.analysis import bond_stiffness
-from studies.plotting import figure, label_axes, save, style
-from systems import PointLoad, Recorder
-from systems.bond_laws import Maxwell
+from viscobond.components import Bonds, Particles
+from viscobond.engine import NonFiniteError, Scene, critical_timestep, default_pipeline, every
+from viscobond.studies.analysis import bond_stiffness
+from viscobond.studies.plotting import figure, label_axes, save, style
+from viscobond.systems import PointLoad, Recorder
+from viscobond.systems.bond_laws import Maxwell
 
 MATERIAL = {"radius": 1e-3, "density": 2500.0, "radius_ratio": 0.5, "young": 1e8,
             "poisson": 0.3}

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from engine.pipeline import flag
-from engine.system import System
-from systems.kernels.bond_breakage import breakage
-from systems.kernels.bond_force import apply_bond_loads
+from viscobond.engine.pipeline import flag
+from viscobond.engine.system import System
+from viscobond.systems.kernels.bond_breakage import breakage
+from viscobond.systems.kernels.bond_force import apply_bond_loads
 
 
 class BondBreakage(System):

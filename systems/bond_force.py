@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from engine.system import System
-from systems.bond_laws.base import BondLaw
-from systems.kernels.bond_force import apply_bond_loads
+from viscobond.engine.system import System
+from viscobond.systems.bond_laws.base import BondLaw
+from viscobond.systems.kernels.bond_force import apply_bond_loads
 
 _NONE = np.zeros(0, dtype=np.bool_)
 
@@ -20,7 +20,7 @@ class BondForce(System):
     particle j the opposite force and -(M_n + M_t) + (r_c / 2) x F_t, which
     conserves linear and angular momentum exactly.
 
-    >>> from systems.bond_laws import Maxwell
+    >>> from viscobond.systems.bond_laws import Maxwell
     >>> BondForce(Maxwell(relaxation="exponential"))
     BondForce(Maxwell(relaxation='exponential', relax_moments=False))
     """

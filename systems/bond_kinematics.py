@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from engine.system import System
-from systems.kernels.bond_kinematics import bond_kinematics
+from viscobond.engine.system import System
+from viscobond.systems.kernels.bond_kinematics import bond_kinematics
 
 
 class BondKinematics(System):
@@ -38,8 +38,8 @@ class BondKinematics(System):
               "bonds.increment_tangential", "bonds.increment_twist", "bonds.increment_bend")
 
     def fuse(self, following):
-        from systems.bond_force import BondForce
-        from systems.bond_step import BondStep
+        from viscobond.systems.bond_force import BondForce
+        from viscobond.systems.bond_step import BondStep
 
         if isinstance(following, BondForce) and BondStep.fusable(self, following):
             return BondStep(self, following)

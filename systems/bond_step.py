@@ -5,11 +5,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from engine.system import System
-from systems.bond_laws.maxwell import Maxwell
-from systems.kernels.bond_kinematics import bond_lengths
-from systems.kernels.bond_laws.maxwell import COEFFICIENTS, maxwell_coefficient_table
-from systems.kernels.bond_step import (CHUNK, ROWS, STRIDE, colour_blocks, maxwell_step,
+from viscobond.engine.system import System
+from viscobond.systems.bond_laws.maxwell import Maxwell
+from viscobond.systems.kernels.bond_kinematics import bond_lengths
+from viscobond.systems.kernels.bond_laws.maxwell import COEFFICIENTS, maxwell_coefficient_table
+from viscobond.systems.kernels.bond_step import (CHUNK, ROWS, STRIDE, colour_blocks, maxwell_step,
                                       maxwell_step_parallel, morton_codes)
 
 #: bonds per block of the parallel pass
@@ -90,7 +90,7 @@ class BondStep(System):
         return isinstance(force.law, Maxwell)
 
     def fuse(self, following):
-        from systems.bond_breakage import BondBreakage
+        from viscobond.systems.bond_breakage import BondBreakage
 
         if self.breakage is None and isinstance(following, BondBreakage):
             return BondStep(*self.members, following)

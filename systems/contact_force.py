@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from engine.system import System
-from systems.contact_laws import ContactLaw
-from systems.kernels.contact_laws import particle_contacts, wall_contacts
+from viscobond.engine.system import System
+from viscobond.systems.contact_laws import ContactLaw
+from viscobond.systems.kernels.contact_laws import particle_contacts, wall_contacts
 
 
 class ContactForce(System):
@@ -18,7 +18,7 @@ class ContactForce(System):
 
     Dropped from the plan when every particle is fixed (nothing could move).
 
-    >>> from systems.contact_laws import HertzMindlin
+    >>> from viscobond.systems.contact_laws import HertzMindlin
     >>> ContactForce(HertzMindlin(young=1e8, poisson=0.3))  # doctest: +ELLIPSIS
     ContactForce(HertzMindlin(young=100000000.0, poisson=0.3, ...))
     """

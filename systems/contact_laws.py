@@ -5,8 +5,8 @@ from __future__ import annotations
 import functools
 import math
 
-from engine.pipeline import number
-from systems.kernels.contact_laws import impact_damping
+from viscobond.engine.pipeline import number
+from viscobond.systems.kernels.contact_laws import impact_damping
 
 # solving the impact takes a fraction of a second; laws are built often
 _impact_damping = functools.lru_cache(maxsize=256)(impact_damping)

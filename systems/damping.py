@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from engine.pipeline import number
-from engine.system import System
-from systems.kernels.damping import local_damping
+from viscobond.engine.pipeline import number
+from viscobond.engine.system import System
+from viscobond.systems.kernels.damping import local_damping
 
 
 class LocalDamping(System):

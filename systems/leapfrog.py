@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from engine.system import System
-from systems.kernels.leapfrog import first_non_finite, kick_drift, kick_drift_parallel
+from viscobond.engine.system import System
+from viscobond.systems.kernels.leapfrog import first_non_finite, kick_drift, kick_drift_parallel
 
 #: fewer particles than this step serially (no thread start-up)
 PARALLEL_MIN = 4096

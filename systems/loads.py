@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from engine.system import System
-from systems.kernels.leapfrog import add_weight
+from viscobond.engine.system import System
+from viscobond.systems.kernels.leapfrog import add_weight
 
 
 def _vector(name, value):

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from components.contacts import Contacts, WallContacts
-from engine.pipeline import flag, number
-from engine.system import System
-from systems.kernels.neighbour_search import max_displacement, verlet_pairs
+from viscobond.components.contacts import Contacts, WallContacts
+from viscobond.engine.pipeline import flag, number
+from viscobond.engine.system import System
+from viscobond.systems.kernels.neighbour_search import max_displacement, verlet_pairs
 
 
 def _lookup(sorted_keys, keys):

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import os
 
-from components import Bonds, Particles
-from components.contacts import Walls
-from engine.checkpoint import package_version
-from engine.records import (ENTITY_DIM, NetCDFStream, build_dataset, variable_attrs,
+from viscobond.components import Bonds, Particles
+from viscobond.components.contacts import Walls
+from viscobond.engine.checkpoint import package_version
+from viscobond.engine.records import (ENTITY_DIM, NetCDFStream, build_dataset, variable_attrs,
                             variable_dims)
-from engine.system import System
-from engine.triggers import Trigger, every
+from viscobond.engine.system import System
+from viscobond.engine.triggers import Trigger, every
 
 _SCHEMAS = {"particles": Particles, "bonds": Bonds, "walls": Walls}
 #: Columns recorded once per bond (their latest value), not per sample.
@@ -70,7 +70,7 @@ class Recorder(System):
 
     Examples
     --------
-    >>> from engine import every
+    >>> from viscobond.engine import every
     >>> Recorder(every(100), "position", "force_normal").reads
     ('particles.position', 'bonds.force_normal')
     """

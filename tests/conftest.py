@@ -6,8 +6,8 @@ import io
 import numpy as np
 import pytest
 
-from components import Particles
-from engine import Scene
+from viscobond.components import Particles
+from viscobond.engine import Scene
 
 
 @pytest.fixture
@@ -28,8 +28,8 @@ def free_particles():
 def run_study_cli(name, out):
     """Run ``viscobond study NAME --smoke --out OUT`` through the CLI; return
     (the Dataset the study returned, what it printed)."""
-    import studies
-    from engine.cli import main
+    from viscobond import studies
+    from viscobond.engine.cli import main
 
     returned = {}
     real = studies.STUDIES[name]

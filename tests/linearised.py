@@ -12,7 +12,7 @@ roots of the eigenvalues of M^-1/2 K M^-1/2, M = diag(m, m, m, I_p, I_p, I_p, ..
 
 import numpy as np
 
-from studies.analysis import bond_stiffness
+from viscobond.studies.analysis import bond_stiffness
 
 
 def _skew(v):

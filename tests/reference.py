@@ -8,7 +8,7 @@ SPEC.md, not translated from the kernels.
 
 import numpy as np
 
-from studies.numpy_reference import bond_loads, kinematics, maxwell, stresses  # noqa: F401
+from viscobond.studies.numpy_reference import bond_loads, kinematics, maxwell, stresses  # noqa: F401
 
 
 def local_damping(force, velocity, mass, coefficient, dt):

@@ -284,9 +284,9 @@ def viscobond_scene(n, seed=0, law=None, shuffle=None):
     ``Elastic`` law unless ``law`` is given, no breakage, no damping).
     ``shuffle`` (a seed): the same block with its particles and its bonds
     each in a random order (the physics unchanged, memory order lost)."""
-    from components import Bonds, Particles
-    from engine import Scene, default_pipeline
-    from systems.bond_laws import Elastic
+    from viscobond.components import Bonds, Particles
+    from viscobond.engine import Scene, default_pipeline
+    from viscobond.systems.bond_laws import Elastic
 
     b = block(n, seed)
     positions, velocities, pairs = b["positions"], b["velocities"], b["pairs"]

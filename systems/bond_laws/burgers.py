@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from systems.bond_laws.base import KINEMATICS, MATERIAL, STATE, BondLaw, relaxation_mode
-from systems.kernels.bond_laws.burgers import burgers
+from viscobond.systems.bond_laws.base import KINEMATICS, MATERIAL, STATE, BondLaw, relaxation_mode
+from viscobond.systems.kernels.bond_laws.burgers import burgers
 
 
 class Burgers(BondLaw):

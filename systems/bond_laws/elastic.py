@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from systems.bond_laws.base import KINEMATICS, MATERIAL, STATE, BondLaw
-from systems.kernels.bond_laws.elastic import elastic
+from viscobond.systems.bond_laws.base import KINEMATICS, MATERIAL, STATE, BondLaw
+from viscobond.systems.kernels.bond_laws.elastic import elastic
 
 #: Columns of the two laws of systems/kernels/bond_laws/elastic.py.
 READS = (*MATERIAL, "bonds.distance_init", "bonds.viscosity", "bonds.i", "bonds.j",

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from systems.bond_laws.base import BondLaw
-from systems.bond_laws.elastic import READS, WRITES, update
+from viscobond.systems.bond_laws.base import BondLaw
+from viscobond.systems.bond_laws.elastic import READS, WRITES, update
 
 
 class KelvinVoigt(BondLaw):

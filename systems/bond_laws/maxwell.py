@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-from engine.pipeline import flag
-from systems.bond_laws.base import (
+from viscobond.engine.pipeline import flag
+from viscobond.systems.bond_laws.base import (
     KINEMATICS,
     MATERIAL,
     MAXWELL_RELAXATION,
     BondLaw,
     relaxation_mode,
 )
-from systems.kernels.bond_laws.maxwell import maxwell
+from viscobond.systems.kernels.bond_laws.maxwell import maxwell
 
 
 class Maxwell(BondLaw):

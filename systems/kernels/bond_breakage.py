@@ -6,7 +6,7 @@ import math
 
 import numba
 
-from systems.kernels.vector import dot, row
+from viscobond.systems.kernels.vector import dot, row
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numba
-from systems.kernels.vector import add, row, scale, sub, vcross
+from viscobond.systems.kernels.vector import add, row, scale, sub, vcross
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -6,8 +6,8 @@ import math
 
 import numba
 
-from systems.kernels.vector import (add, axpy, compose, dot, matrix, onto, put, regular, row,
-                                    scale, sub, turn, vcross)
+from viscobond.systems.kernels.vector import (add, axpy, compose, dot, matrix, onto, put, regular,
+                                              row, scale, sub, turn, vcross)
 
 
 #: below this (a / 2)^2, tan(a / 2) / (a / 2) is its Taylor series

@@ -6,12 +6,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from systems.kernels.bond_breakage import breaks
-from systems.kernels.bond_force import loads
-from systems.kernels.bond_kinematics import motion
-from systems.kernels.bond_laws.common import finite
-from systems.kernels.bond_laws.maxwell import maxwell_apply
-from systems.kernels.vector import matrix, renamed, rotated, split, sub
+from viscobond.systems.kernels.bond_breakage import breaks
+from viscobond.systems.kernels.bond_force import loads
+from viscobond.systems.kernels.bond_kinematics import motion
+from viscobond.systems.kernels.bond_laws.common import finite
+from viscobond.systems.kernels.bond_laws.maxwell import maxwell_apply
+from viscobond.systems.kernels.vector import matrix, renamed, rotated, split, sub
 
 #: most colours a colouring may use (one bit each of an int64 mask)
 MAX_COLOURS = 63

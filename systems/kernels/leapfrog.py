@@ -5,7 +5,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from systems.kernels.vector import renamed
+from viscobond.systems.kernels.vector import renamed
 
 
 def _kick_drift(position, velocity, angular_velocity, force, torque, mass, inertia,

@@ -3,8 +3,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from components import Bonds, Particles
-from engine import TableError
+from viscobond.components import Bonds, Particles
+from viscobond.engine import TableError
 
 
 def spheres(positions, radii):
@@ -83,9 +83,9 @@ def test_lazy_columns_take_memory_only_when_used():
     """The Kelvin arm's columns and the unfused kinematics' work columns stay
     out of memory until used; then they hold their defaults, also for rows
     added before and after; peek reads a default without storing it."""
-    from engine import Scene
-    from engine.defaults import default_pipeline
-    from systems.bond_laws import Burgers, Maxwell
+    from viscobond.engine import Scene
+    from viscobond.engine.defaults import default_pipeline
+    from viscobond.systems.bond_laws import Burgers, Maxwell
 
     x = np.arange(4)[:, None] * [2e-3, 0, 0]
     p = spheres(x, 1e-3)

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from components import Particles
-from engine import TableError
+from viscobond.components import Particles
+from viscobond.engine import TableError
 
 
 def test_mass_and_inertia_derived_from_density():

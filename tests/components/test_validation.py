@@ -13,14 +13,14 @@ step; nothing is half-applied and no state changes when one fails.
 import numpy as np
 import pytest
 
-from components import Bonds, Particles
+from viscobond.components import Bonds, Particles
 from conftest import assert_unchanged, snapshot
-from components.contacts import Contacts, Walls
-from engine import PipelineError, Scene, TableError, check, default_pipeline, every
-from systems import (BondBreakage, BondForce, BondKinematics, ContactForce, Gravity, Leapfrog,
-                     LocalDamping, NeighbourSearch, PointLoad)
-from systems.bond_laws import Burgers, Elastic, KelvinVoigt, Maxwell
-from systems.contact_laws import HertzMindlin, LinearSpringDashpot
+from viscobond.components.contacts import Contacts, Walls
+from viscobond.engine import PipelineError, Scene, TableError, check, default_pipeline, every
+from viscobond.systems import (BondBreakage, BondForce, BondKinematics, ContactForce, Gravity,
+                               Leapfrog, LocalDamping, NeighbourSearch, PointLoad)
+from viscobond.systems.bond_laws import Burgers, Elastic, KelvinVoigt, Maxwell
+from viscobond.systems.contact_laws import HertzMindlin, LinearSpringDashpot
 
 BOND = dict(radius_ratio=0.5, young=1e8, poisson=0.3)
 
@@ -455,7 +455,7 @@ def test_pipeline_errors_come_before_data_errors():
 
 
 def test_default_pipeline_breakage_must_be_a_bool():
-    from engine import Scene, default_pipeline
+    from viscobond.engine import Scene, default_pipeline
 
     with pytest.raises(TypeError, match="default_pipeline.breakage: expected True or False"):
         default_pipeline(Scene(), breakage="no")

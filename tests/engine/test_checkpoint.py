@@ -18,12 +18,13 @@ import numpy as np
 import pytest
 import xarray as xr
 
-import engine.checkpoint
-from components import Bonds, Particles
-from engine import CheckpointError, Scene, default_pipeline, every
-from systems import PointLoad, Recorder
-from systems.bond_laws import Burgers, Maxwell
-from systems.contact_laws import HertzMindlin
+import viscobond.engine.checkpoint  # noqa: F401  (engine.checkpoint below)
+from viscobond import engine
+from viscobond.components import Bonds, Particles
+from viscobond.engine import CheckpointError, Scene, default_pipeline, every
+from viscobond.systems import PointLoad, Recorder
+from viscobond.systems.bond_laws import Burgers, Maxwell
+from viscobond.systems.contact_laws import HertzMindlin
 
 DT = 2e-7
 ROOT = Path(__file__).resolve().parents[2]

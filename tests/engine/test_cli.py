@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 import xarray as xr
 
-from engine.cli import main
+from viscobond.engine.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -44,7 +44,7 @@ def test_readme_example_runs_and_plans(tmp_path, capsys, monkeypatch):
 @pytest.mark.parametrize("args", [["--help"], ["demo", "--help"], ["study", "--help"],
                                   ["run", "--help"], ["plan", "--help"]])
 def test_help(args):
-    out = subprocess.run([sys.executable, "-m", "engine.cli", *args], capture_output=True,
+    out = subprocess.run([sys.executable, "-m", "viscobond.engine.cli", *args], capture_output=True,
                          text=True, cwd=ROOT)
     assert out.returncode == 0 and "usage: viscobond" in out.stdout
 
@@ -52,8 +52,8 @@ def test_help(args):
 def test_readme_example_swaps_maxwell_for_burgers_with_one_argument(tmp_path, capsys,
                                                                    monkeypatch):
     script = readme_script()
-    swapped = script.replace('law=Maxwell(relaxation="exponential")',
-                             'law=Burgers(relaxation="exponential")')
+    swapped = script.replace('law=vb.Maxwell(relaxation="exponential")',
+                             'law=vb.Burgers(relaxation="exponential")')
     assert swapped.count("Burgers(relaxation") == 2 and swapped != script  # code + comment
     monkeypatch.chdir(tmp_path)
     tips = {}

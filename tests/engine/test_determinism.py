@@ -14,10 +14,10 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from components import Bonds, Particles
-from engine import Scene, default_pipeline
-from systems import bond_step, leapfrog
-from systems.bond_laws import Maxwell
+from viscobond.components import Bonds, Particles
+from viscobond.engine import Scene, default_pipeline
+from viscobond.systems import bond_step, leapfrog
+from viscobond.systems.bond_laws import Maxwell
 
 ROOT = Path(__file__).resolve().parents[2]
 N, STEPS, DT = 16, 60, 2e-7

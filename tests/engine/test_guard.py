@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from components import Bonds, Particles
-from engine import (Guard, NonFiniteError, RunawayError, Scene, System, critical_timestep,
+from viscobond.components import Bonds, Particles
+from viscobond.engine import (Guard, NonFiniteError, RunawayError, Scene, System, critical_timestep,
                     default_pipeline, every)
-from systems import Gravity, Leapfrog, PointLoad, Recorder
-from systems.bond_laws import Maxwell
+from viscobond.systems import Gravity, Leapfrog, PointLoad, Recorder
+from viscobond.systems.bond_laws import Maxwell
 
 
 def chain(relaxation="exponential", viscosity=np.inf, n=6, path=None):

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from components import Bonds, Particles
-from engine import PipelineError, Scene, System, every
-from systems import Gravity, Leapfrog, Recorder
+from viscobond.components import Bonds, Particles
+from viscobond.engine import PipelineError, Scene, System, every
+from viscobond.systems import Gravity, Leapfrog, Recorder
 
 
 class Writer(System):

@@ -13,11 +13,11 @@ import numpy as np
 import linearised as exact
 import pytest
 
-from components import Bonds, Particles
-from engine import NonFiniteError, Scene, critical_timestep, default_pipeline
-from studies.analysis import bond_stiffness
-from studies.stability import light_spheres
-from systems.bond_laws import Maxwell
+from viscobond.components import Bonds, Particles
+from viscobond.engine import NonFiniteError, Scene, critical_timestep, default_pipeline
+from viscobond.studies.analysis import bond_stiffness
+from viscobond.studies.stability import light_spheres
+from viscobond.systems.bond_laws import Maxwell
 
 
 # -- the exact linearised reference -------------------------------------------------
@@ -242,7 +242,7 @@ def test_kelvin_voigt_dashpot_boundary(gamma_w0):
     """Leapfrog with the dashpot on the half-step velocity: a mass on a spring
     and dashpot is stable while (dt w0)^2 + 2 dt gamma < 4, gamma = c / m,
     c = eta A / L_init; observed within 5 %, the estimate not above it."""
-    from systems.bond_laws import KelvinVoigt
+    from viscobond.systems.bond_laws import KelvinVoigt
 
     def make():
         p, b = anchored(1.0)()
@@ -266,7 +266,7 @@ def test_burgers_explicit_estimate_is_below_the_blow_up_step(tau_w0, kelvin, tau
     """Burgers, explicit: the estimate (Maxwell's boundary with the fast rate
     r2 for 1 / tau) is within 10 % below the observed blow-up step, and a dt
     between the two is not refused."""
-    from systems.bond_laws import Burgers
+    from viscobond.systems.bond_laws import Burgers
 
     def make():
         p, b = anchored(tau_w0)()

@@ -1,6 +1,6 @@
 import pytest
 
-from engine import at_steps, every, every_time
+from viscobond.engine import at_steps, every, every_time
 
 
 def fired(trigger, n=20, dt=1.0):

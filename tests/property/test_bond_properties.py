@@ -34,10 +34,10 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from components import Bonds, Particles
-from engine import Scene, every
-from systems import BondBreakage, BondForce, BondKinematics, Leapfrog
-from systems.bond_laws import Burgers, Elastic, KelvinVoigt, Maxwell
+from viscobond.components import Bonds, Particles
+from viscobond.engine import Scene, every
+from viscobond.systems import BondBreakage, BondForce, BondKinematics, Leapfrog
+from viscobond.systems.bond_laws import Burgers, Elastic, KelvinVoigt, Maxwell
 
 EPS = np.finfo(float).eps
 SETTINGS = settings(max_examples=40, deadline=None,

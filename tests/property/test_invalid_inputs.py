@@ -28,11 +28,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from components import Bonds, Particles
+from viscobond.components import Bonds, Particles
 from conftest import assert_unchanged, snapshot
-from engine import Scene, TableError, default_pipeline
-from systems import BondBreakage, LocalDamping, NeighbourSearch
-from systems.bond_laws import Burgers, Maxwell
+from viscobond.engine import Scene, TableError, default_pipeline
+from viscobond.systems import BondBreakage, LocalDamping, NeighbourSearch
+from viscobond.systems.bond_laws import Burgers, Maxwell
 
 SETTINGS = settings(max_examples=50, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])

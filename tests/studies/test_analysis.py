@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from components import Bonds, Particles
-from engine import Scene, default_pipeline, every
-from studies import analysis
-from systems import Recorder
-from systems.bond_laws import Elastic
+from viscobond.components import Bonds, Particles
+from viscobond.engine import Scene, default_pipeline, every
+from viscobond.studies import analysis
+from viscobond.systems import Recorder
+from viscobond.systems.bond_laws import Elastic
 
 AXIS = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
 

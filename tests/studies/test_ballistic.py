@@ -3,8 +3,8 @@
 import numpy as np
 import xarray as xr
 
-from engine.cli import main
-from studies import ballistic
+from viscobond.engine.cli import main
+from viscobond.studies import ballistic
 
 
 def test_smoke_file_has_the_radii_and_renders(tmp_path, capsys, saved_plots):

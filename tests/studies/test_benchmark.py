@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import xarray as xr
 
-import studies
+from viscobond import studies
 from conftest import run_study_cli
-from studies import benchmark
-from studies.numpy_reference import STATE, NumpyStep, stresses
+from viscobond.studies import benchmark
+from viscobond.studies.numpy_reference import STATE, NumpyStep, stresses
 
 #: the numpy twin follows viscobond to round-off
 AGREE = 1e-12

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import xarray as xr
 
-import studies
+from viscobond import studies
 from conftest import run_study_cli
-from engine.cli import main
-from studies import cantilever as cl
+from viscobond.engine.cli import main
+from viscobond.studies import cantilever as cl
 
 N_BONDS, LOAD = 4, 5e-6
 OBLIQUE = (1.0, 2.0, 2.0)
@@ -143,7 +143,7 @@ def test_written_file_renders_with_its_geometry(smoke, capsys):
     those of studies.analysis."""
     import imageio.v3 as iio
 
-    from studies import analysis, visual
+    from viscobond.studies import analysis, visual
 
     out, ds, _, _ = smoke
     scene = cl.build()

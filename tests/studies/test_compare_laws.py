@@ -7,18 +7,19 @@ relaxation error within 1e-3, and round-off where the update is exact.
 
 import math
 
+import mpmath
 import numpy as np
 import pytest
 import xarray as xr
-from scipy.integrate import quad, solve_ivp
+from scipy.integrate import quad
 from scipy.linalg import expm as scipy_expm
 
-import studies
-import systems.bond_laws as bond_laws
+from viscobond import studies
+import viscobond.systems.bond_laws as bond_laws
 from conftest import run_study_cli
-from engine.cli import main
-from studies import compare_laws as cl
-from systems.bond_laws.base import RELAXATION, BondLaw
+from viscobond.engine.cli import main
+from viscobond.studies import compare_laws as cl
+from viscobond.systems.bond_laws.base import RELAXATION, BondLaw
 
 #: Relaxation runs whose update is exact for the ramp's constant velocity
 #: over every step: the laws with no viscous state (F from the positions and
@@ -65,43 +66,49 @@ def test_expm_matches_scipy(scale):
     assert np.array_equal(cl.expm(np.zeros((3, 3))), np.eye(3))
 
 
-def law_ode(name, k, c, kK, cK, mass, load):
+def law_matrix(name, k, c, kK, cK, mass, load):
     """The law's own equations (its docstring) with the mass under the pull,
-    y' = f(t, y) from y = 0, the elongation y[0]:
-    Elastic m x'' = P - k x; Kelvin-Voigt m x'' = P - k x - c x';
-    Maxwell F' = k x' - F k / c; Burgers x_K' = (F - k_K x_K) / c_K,
-    F' = k (x' - x_K') - F k / c; m x'' = P - F for the last two."""
-    if name == "Elastic":
-        return lambda t, y: [y[1], (load - k * y[0]) / mass], 2
-    if name == "KelvinVoigt":
-        return lambda t, y: [y[1], (load - k * y[0] - c * y[1]) / mass], 2
-    if name == "Maxwell":
-        return lambda t, y: [y[1], (load - y[2]) / mass, k * y[1] - k / c * y[2]], 3
-
-    def burgers(t, y):
-        x_K = (y[2] - kK * y[3]) / cK
-        return [y[1], (load - y[2]) / mass, k * (y[1] - x_K) - k / c * y[2], x_K]
-
-    return burgers, 4
+    as y' = A y for y = (x, x', [F, [x_K]], 1) from y = (0, .., 0, 1), the
+    elongation y[0], in mpmath numbers: Elastic m x'' = P - k x; Kelvin-Voigt
+    m x'' = P - k x - c x'; Maxwell F' = k x' - F k / c; Burgers
+    x_K' = (F - k_K x_K) / c_K, F' = k (x' - x_K') - F k / c; m x'' = P - F
+    for the last two."""
+    k, c, kK, cK, m, P = (mpmath.mpf(v) for v in (k, c, kK, cK, mass, load))
+    rows = {
+        "Elastic": [[0, 1, 0], [-k / m, 0, P / m], [0, 0, 0]],
+        "KelvinVoigt": [[0, 1, 0], [-k / m, -c / m, P / m], [0, 0, 0]],
+        "Maxwell": [[0, 1, 0, 0], [0, 0, -1 / m, P / m], [0, k, -k / c, 0], [0, 0, 0, 0]],
+        "Burgers": [[0, 1, 0, 0, 0], [0, 0, -1 / m, 0, P / m],
+                    [0, k, -k / c - k / cK, k * kK / cK, 0], [0, 0, 1 / cK, -kK / cK, 0],
+                    [0, 0, 0, 0, 0]],
+    }[name]
+    return mpmath.matrix(rows)
 
 
 @pytest.mark.parametrize("name", sorted(cl.LAWS))
 def test_creep_closed_form_solves_the_law_with_inertia(name):
-    """The creep closed form (Prony form of the relaxation modulus, matrix
-    exponential) against the law's own ODE integrated by scipy (DOP853,
-    rtol 1e-12), over the study's run: 1e-9 of the largest elongation."""
+    """The creep closed form (Prony form of the relaxation modulus, float64
+    matrix exponential) against the law's own linear ODE solved exactly in
+    40-digit arithmetic (mpmath's expm of the sample-to-sample propagator),
+    over the study's run: 1e-12 of the largest elongation. The closed form's
+    round-off measures 1e-14 to 4e-14 (Kelvin-Voigt); scipy's DOP853 at
+    rtol 1e-12, the reference before, was 2e-9 off on the overdamped
+    Kelvin-Voigt pair and cannot check this bound."""
     c = cl.constants()
     k, eta, kK, cK = springs(name)
     load = cl.STRAIN * k * c["length_init"]
     t = np.linspace(0, cl.END * c["tau"], 401)
     got = cl.creep(cl.model(name, k, eta, kK, cK), c["mass"], load, t)
-    f, n = law_ode(name, k, eta, kK, cK, c["mass"], load)
-    scale = np.array([load / k, load / k * c["w0"], load, load / k])[:n]
-    sol = solve_ivp(f, (0, t[-1]), np.zeros(n), method="DOP853", t_eval=t, rtol=1e-12,
-                    atol=1e-14 * scale)
-    assert sol.success
-    want = sol.y[0]
-    assert np.abs(got - want).max() <= 1e-9 * np.abs(want).max()
+    with mpmath.workdps(40):
+        A = law_matrix(name, k, eta, kK, cK, c["mass"], load)
+        step = mpmath.expm(A * mpmath.mpf(t[1]))  # equal steps: t[s] = s t[1] to round-off
+        y = mpmath.matrix([0] * (A.rows - 1) + [1])
+        want = [0.0]
+        for _ in t[1:]:
+            y = step * y
+            want.append(float(y[0]))
+    want = np.array(want)
+    assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
     assert want.max() > 0.9 * load / k  # the pull really stretched it
 
 
@@ -246,7 +253,7 @@ def test_smoke_file_renders_one_law(smoke, capsys):
     particle, xyz) and the pair's geometry, so ``viscobond render
     compare_laws.nc --select law=NAME`` draws one, its bond coloured by the
     strain, which is the recorded elongation over L_init."""
-    from studies import visual
+    from viscobond.studies import visual
 
     out, ds, _ = smoke
     with xr.open_dataset(out / "compare_laws.nc") as nc:

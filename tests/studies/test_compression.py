@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from engine.cli import main
-from studies import STUDIES, compression
+from viscobond.engine.cli import main
+from viscobond.studies import STUDIES, compression
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from studies.packings import Box, Cylinder, Sphere, hcp, random_dense, simple_cubic
+from viscobond.studies.packings import Box, Cylinder, Sphere, hcp, random_dense, simple_cubic
 
 R0 = 1e-3  # sphere radius [m]
 

@@ -6,7 +6,7 @@ import functools
 import numpy as np
 import pytest
 
-import studies.peers as peers
+import viscobond.studies.peers as peers
 
 
 @functools.lru_cache(maxsize=None)
@@ -95,7 +95,7 @@ def _check(result, energy, reference):
 
 
 def test_viscobond_laws_agree(reference):
-    from systems.bond_laws import Maxwell
+    from viscobond.systems.bond_laws import Maxwell
 
     maxwell = peers.run_viscobond(N, STEPS, law=Maxwell(), repeats=1)
     assert maxwell["kinetic_energy"] == pytest.approx(reference["kinetic_energy"], rel=1e-9)

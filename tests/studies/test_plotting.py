@@ -5,7 +5,7 @@ import matplotlib
 import pytest
 import xarray as xr
 
-from studies import plotting
+from viscobond.studies import plotting
 
 
 def test_figure_and_save_apply_the_shared_look(tmp_path):

@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-import studies
+from viscobond import studies
 from conftest import run_study_cli
-from studies import stability
+from viscobond.studies import stability
 
 MARGIN = 0.05
 

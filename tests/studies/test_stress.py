@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 import xarray as xr
 
-import studies
+from viscobond import studies
 from conftest import run_study_cli
-from components import Bonds, Particles
-from engine import TableError
-from studies import stress
+from viscobond.components import Bonds, Particles
+from viscobond.engine import TableError
+from viscobond.studies import stress
 
 EPS = np.finfo(float).eps
 

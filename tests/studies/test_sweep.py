@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from components import Bonds, Particles
-from engine import Scene, default_pipeline, every
-from studies import sweep
-from studies.sweep import case_key, open_cases, parse_grid, points
-from systems import PointLoad, Recorder
-from systems.bond_laws import Maxwell
+from viscobond.components import Bonds, Particles
+from viscobond.engine import Scene, default_pipeline, every
+from viscobond.studies import sweep
+from viscobond.studies.sweep import case_key, open_cases, parse_grid, points
+from viscobond.systems import PointLoad, Recorder
+from viscobond.systems.bond_laws import Maxwell
 
 # pytest imports this file under a name the workers cannot import: send its
 # functions by value
@@ -183,7 +183,7 @@ def test_parse_grid():
 def test_cli(tmp_path, client, capsys):
     """``viscobond sweep STUDY.py --grid ... --scheduler ADDR --out DIR``:
     the script's build over its GRID with the --grid values."""
-    from engine.cli import main
+    from viscobond.engine.cli import main
 
     log = tmp_path / "log"
     log.mkdir()

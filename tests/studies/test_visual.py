@@ -6,8 +6,8 @@ import pyvista as pv
 import xarray as xr
 from scipy import ndimage
 
-from engine.cli import main
-from studies import visual
+from viscobond.engine.cli import main
+from viscobond.studies import visual
 
 CENTRES = np.array([[0.0, 0.0, 0.0], [3.0, 1.0, 0.0], [-2.0, 2.5, 0.5]])
 RADII = np.array([0.5, 0.8, 0.6])
@@ -103,7 +103,7 @@ def test_vtk_time_series_reopens_with_the_recorded_values(tmp_path):
 
 
 def test_bond_mesh_stresses_match_the_analysis_helpers():
-    from studies import analysis
+    from viscobond.studies import analysis
 
     ds, bonds = recorded()
     mesh = visual.bond_mesh(ds, 1)  # the constants from the Dataset

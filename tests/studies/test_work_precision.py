@@ -24,11 +24,11 @@ import numpy as np
 import pytest
 import xarray as xr
 
-import studies
+from viscobond import studies
 from conftest import run_study_cli
-from studies import cantilever as cantilever_study
-from studies import work_precision as wp
-from studies.analysis import bond_stiffness
+from viscobond.studies import cantilever as cantilever_study
+from viscobond.studies import work_precision as wp
+from viscobond.studies.analysis import bond_stiffness
 
 ORDER_TOL = 0.1
 
@@ -232,7 +232,7 @@ def test_cantilever_diagnosis_shows_why_its_gain_is_small(smoke):
 def test_time_to_reach_skips_times_below_resolution():
     """A stepping time at or below the call-overhead subtraction's resolution
     (0 after clamping) has no log: it is left out, not a math domain error."""
-    from studies.work_precision import time_to_reach
+    from viscobond.studies.work_precision import time_to_reach
 
     error = np.array([0.249, 0.055, 0.0149])
     ok = np.ones(3, bool)

@@ -40,17 +40,17 @@ import numpy as np
 import pytest
 
 import reference as ref
-import systems.bond_laws as bond_laws
-from engine import Scene, every
-from studies.analysis import (
+import viscobond.systems.bond_laws as bond_laws
+from viscobond.engine import Scene, every
+from viscobond.studies.analysis import (
     angular_momentum,
     bond_stiffness,
     kinetic_energy,
     linear_momentum,
     stored_energy,
 )
-from systems import BondForce, BondKinematics, Recorder
-from systems.bond_laws.base import RELAXATION, BondLaw
+from viscobond.systems import BondForce, BondKinematics, Recorder
+from viscobond.systems.bond_laws.base import RELAXATION, BondLaw
 
 STATE = ("force_normal", "force_tangential", "moment_normal", "moment_tangential")
 #: material columns a law may read beyond SPEC's (radius, young, poisson, L_init)

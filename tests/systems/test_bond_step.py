@@ -8,13 +8,13 @@ import numba
 import numpy as np
 import pytest
 
-import systems.bond_step as bond_step
-from components import Bonds, Particles
-from engine import Scene, default_pipeline, every
-from systems import Recorder
-from systems.bond_laws import Maxwell
-from systems.bond_step import BondStep
-from systems.kernels.bond_step import colour_blocks
+import viscobond.systems.bond_step as bond_step
+from viscobond.components import Bonds, Particles
+from viscobond.engine import Scene, default_pipeline, every
+from viscobond.systems import Recorder
+from viscobond.systems.bond_laws import Maxwell
+from viscobond.systems.bond_step import BondStep
+from viscobond.systems.kernels.bond_step import colour_blocks
 
 COLUMNS = ("position", "velocity", "angular_velocity", "force_normal", "force_tangential",
            "moment_normal", "moment_tangential", "intact")
@@ -146,7 +146,7 @@ def test_plan_shows_the_fusion_and_keeps_other_laws_unfused():
     assert [s.name for s in plan.active] == ["BondStep", "Leapfrog"]
     assert "fused: BondKinematics() + BondForce(Maxwell(" in str(plan)
     assert all(r.runs for r in plan.rows)  # the rows still list what the user wrote
-    from systems.bond_laws import Elastic
+    from viscobond.systems.bond_laws import Elastic
     scene.pipeline = default_pipeline(scene, law=Elastic())
     assert "BondStep" not in [s.name for s in scene.plan(show=False).active]
 

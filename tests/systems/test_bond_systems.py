@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from components import Bonds, Particles
-from engine import NonFiniteError, PipelineError, Scene, default_pipeline, every
-from systems import (BondBreakage, BondForce, BondKinematics, Gravity, Leapfrog, LocalDamping,
-                     PointLoad, Recorder)
-from systems.bond_laws import Maxwell
+from viscobond.components import Bonds, Particles
+from viscobond.engine import NonFiniteError, PipelineError, Scene, default_pipeline, every
+from viscobond.systems import (BondBreakage, BondForce, BondKinematics, Gravity, Leapfrog,
+                               LocalDamping, PointLoad, Recorder)
+from viscobond.systems.bond_laws import Maxwell
 
 
 def anchored_pair(viscosity=np.inf, sigma_max=np.inf):

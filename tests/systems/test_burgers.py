@@ -40,12 +40,12 @@ from hypothesis import strategies as st
 from scipy.linalg import expm
 
 import reference as ref
-from components import Bonds, Particles
-from engine import Scene, every
-from systems import BondForce, BondKinematics, Leapfrog, Recorder
-from systems.bond_laws import Burgers, Maxwell
-from systems.kernels.bond_laws.burgers import burgers, step_matrix
-from systems.kernels.bond_laws.maxwell import EXPLICIT, EXPONENTIAL
+from viscobond.components import Bonds, Particles
+from viscobond.engine import Scene, every
+from viscobond.systems import BondForce, BondKinematics, Leapfrog, Recorder
+from viscobond.systems.bond_laws import Burgers, Maxwell
+from viscobond.systems.kernels.bond_laws.burgers import burgers, step_matrix
+from viscobond.systems.kernels.bond_laws.maxwell import EXPLICIT, EXPONENTIAL
 
 
 def _sibling(name):

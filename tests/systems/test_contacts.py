@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from components import Bonds, Particles, Walls
-from engine import Scene, default_pipeline, every
-from systems import ContactForce, Gravity, Leapfrog, NeighbourSearch, PointLoad, Recorder
-from systems.contact_laws import HertzMindlin, LinearSpringDashpot
+from viscobond.components import Bonds, Particles, Walls
+from viscobond.engine import Scene, default_pipeline, every
+from viscobond.systems import ContactForce, Gravity, Leapfrog, NeighbourSearch, PointLoad, Recorder
+from viscobond.systems.contact_laws import HertzMindlin, LinearSpringDashpot
 
 YOUNG, POISSON = 1e7, 0.3
 G = 9.81

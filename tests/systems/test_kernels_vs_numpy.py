@@ -6,12 +6,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import reference as ref
-from components import Bonds, Particles
-from engine import default_pipeline
-from systems.kernels.bond_kinematics import bond_kinematics
-from systems.kernels.bond_breakage import breakage
-from systems.kernels.bond_force import apply_bond_loads
-from systems.kernels.bond_laws.maxwell import EXPLICIT, EXPONENTIAL, maxwell
+from viscobond.components import Bonds, Particles
+from viscobond.engine import default_pipeline
+from viscobond.systems.kernels.bond_kinematics import bond_kinematics
+from viscobond.systems.kernels.bond_breakage import breakage
+from viscobond.systems.kernels.bond_force import apply_bond_loads
+from viscobond.systems.kernels.bond_laws.maxwell import EXPLICIT, EXPONENTIAL, maxwell
 
 
 def random_bonded(seed, n=12):
@@ -115,7 +115,7 @@ def test_breakage_matches_numpy(seed):
 
 
 def test_default_pipeline_runs_on_the_random_scene():
-    from engine import Scene
+    from viscobond.engine import Scene
 
     p, b, _ = random_bonded(1)
     scene = Scene(p, b)
@@ -127,7 +127,7 @@ def test_default_pipeline_runs_on_the_random_scene():
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), c=st.floats(0, 0.99))
 def test_local_damping_matches_numpy(seed, c):
-    from systems.kernels.damping import local_damping
+    from viscobond.systems.kernels.damping import local_damping
 
     p, _, rng = random_bonded(seed)
     force, torque = rng.normal(0, 1, (len(p), 3)), rng.normal(0, 1e-3, (len(p), 3))

@@ -1,8 +1,8 @@
 import numpy as np
 
-from engine import every
-from studies.ballistic import G, exact
-from systems import Gravity, Leapfrog, PointLoad, Recorder
+from viscobond.engine import every
+from viscobond.studies.ballistic import G, exact
+from viscobond.systems import Gravity, Leapfrog, PointLoad, Recorder
 
 
 def test_gravity_parabola_to_round_off(free_particles):

@@ -36,10 +36,10 @@ import math
 import numpy as np
 import pytest
 
-from components import Bonds, Particles
-from engine import Scene, System, every
-from systems import BondBreakage, BondForce, BondKinematics, Leapfrog, Recorder
-from systems.bond_laws import Maxwell
+from viscobond.components import Bonds, Particles
+from viscobond.engine import Scene, System, every
+from viscobond.systems import BondBreakage, BondForce, BondKinematics, Leapfrog, Recorder
+from viscobond.systems.bond_laws import Maxwell
 
 YOUNG = 2.0e8          # Pa
 ETA = 2.0e5            # Pa s: tau_n = eta / E = 1 ms

@@ -13,17 +13,17 @@ import linearised
 import pytest
 from scipy.linalg import expm
 
-from components import Bonds, Particles
-from engine import NonFiniteError, Scene, default_pipeline, every
-from studies.analysis import (
+from viscobond.components import Bonds, Particles
+from viscobond.engine import NonFiniteError, Scene, default_pipeline, every
+from viscobond.studies.analysis import (
     angular_momentum,
     bond_stiffness,
     energies,
     linear_momentum,
     stored_energy,
 )
-from systems import PointLoad, Recorder
-from systems.bond_laws import Maxwell
+from viscobond.systems import PointLoad, Recorder
+from viscobond.systems.bond_laws import Maxwell
 
 STATE = ("position", "velocity", "angular_velocity", "force_normal", "force_tangential",
          "moment_normal", "moment_tangential")

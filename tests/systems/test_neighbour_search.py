@@ -4,9 +4,9 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from components import Bonds, Particles
-from engine import Scene, System
-from systems import Leapfrog, NeighbourSearch
+from viscobond.components import Bonds, Particles
+from viscobond.engine import Scene, System
+from viscobond.systems import Leapfrog, NeighbourSearch
 
 
 class Consumer(System):

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from components import Bonds, Particles
-from engine import NonFiniteError, Scene, System, every
-from systems import Gravity, Leapfrog, Recorder
+from viscobond.components import Bonds, Particles
+from viscobond.engine import NonFiniteError, Scene, System, every
+from viscobond.systems import Gravity, Leapfrog, Recorder
 
 
 def small_scene(path=None):
@@ -80,9 +80,9 @@ def test_non_finite_run_stops_with_the_particle_and_keeps_the_records(tmp_path):
 
 KILLED = textwrap.dedent("""
     import sys, time
-    from engine import Scene, System, every
-    from components import Particles
-    from systems import Leapfrog, Recorder
+    from viscobond.engine import Scene, System, every
+    from viscobond.components import Particles
+    from viscobond.systems import Leapfrog, Recorder
 
     class Slow(System):
         def run(self, view):

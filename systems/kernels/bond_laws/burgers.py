@@ -7,8 +7,8 @@ import math
 import numba
 import numpy as np
 
-from systems.kernels.bond_laws.common import carry, elastic_moments, finite, section
-from systems.kernels.bond_laws.maxwell import EXPLICIT, relaxation
+from viscobond.systems.kernels.bond_laws.common import carry, elastic_moments, finite, section
+from viscobond.systems.kernels.bond_laws.maxwell import EXPLICIT, relaxation
 
 #: Terms of the Taylor series of :func:`phi2` (|x| <= 1: the next one is below 2e-20).
 _TERMS = 20

@@ -6,7 +6,7 @@ import math
 
 import numba
 
-from systems.kernels.vector import rotate_split
+from viscobond.systems.kernels.vector import rotate_split
 
 
 @numba.njit(cache=True, inline="always")

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from systems.kernels.bond_laws.common import elastic_moments, finite, section, stretch
-from systems.kernels.vector import rotate_split
+from viscobond.systems.kernels.bond_laws.common import elastic_moments, finite, section, stretch
+from viscobond.systems.kernels.vector import rotate_split
 
 
 @numba.njit(cache=True)

@@ -6,8 +6,8 @@ import math
 
 import numba
 
-from systems.kernels.bond_laws.common import finite, section
-from systems.kernels.vector import axpy, put, rotated, row, scale, split
+from viscobond.systems.kernels.bond_laws.common import finite, section
+from viscobond.systems.kernels.vector import axpy, put, rotated, row, scale, split
 
 EXPLICIT, EXPONENTIAL, TRAPEZOIDAL = 0, 1, 2
 
