@@ -38,10 +38,9 @@ def default_pipeline(scene, law=None, breakage=True, damping=0.0, gravity=None, 
     >>> default_pipeline(Scene(), breakage=False)
     [BondKinematics(), BondForce(Maxwell(relaxation='explicit', relax_moments=False)), Leapfrog()]
     """
-    from viscobond.systems import (BondBreakage, BondForce, BondKinematics, ContactForce, Gravity,
-                         Leapfrog, LocalDamping, NeighbourSearch, WallMotion)
     from viscobond.engine.pipeline import flag
-    from viscobond.systems.bond_laws import Maxwell
+    from viscobond.systems import (BondBreakage, BondForce, BondKinematics, ContactForce, Gravity,
+                                   Leapfrog, LocalDamping, NeighbourSearch, WallMotion)
 
     pipeline = []
     if contact is not None:
@@ -49,7 +48,7 @@ def default_pipeline(scene, law=None, breakage=True, damping=0.0, gravity=None, 
             radii = scene.tables["particles"].radius if "particles" in scene.tables else []
             skin = 0.2 * min(radii) if len(radii) else 1e-3
         pipeline += [NeighbourSearch(skin), ContactForce(contact)]
-    pipeline += [BondKinematics(), BondForce(Maxwell() if law is None else law)]
+    pipeline += [BondKinematics(), BondForce(law)]  # law None: BondForce's default
     if flag("default_pipeline.breakage", breakage):
         pipeline.append(BondBreakage())
     if gravity is not None:

@@ -35,6 +35,14 @@ min_b 2 / sqrt(lambda_max(A_b)) (the bond's own two-body modes, from its
 12 x 12 block) is certainly unstable. That is what :meth:`Scene.run`
 refuses.
 
+*What the laws declare.* This module names no law class: each bond law
+gives the instantaneous moduli (E, G) the stiffnesses are built from
+(``law.moduli(bonds)``) and the viscous limits its update adds
+(``law.timestep_limits(bonds)``: :class:`Relaxing` for an explicitly
+updated relaxing state, :class:`Dashpot` for a dashpot on the half-step
+velocity), over the live bonds' columns (:class:`LiveBonds`). The built-in
+laws declare what follows; a user's law declares its own.
+
 *Explicit relaxation* (Maxwell, Burgers with ``relaxation="explicit"``).
 A mass on a relaxing spring (w0, tau) advanced by leapfrog and the
 explicit update is stable only while (dt w0)^2 + 2 dt / tau < 4, i.e.
@@ -79,6 +87,8 @@ import math
 
 import numpy as np
 
+from viscobond.engine.table import TableError
+
 #: bonds per chunk of 12 x 12 blocks (~1.2 kB each)
 CHUNK = 65_536
 
@@ -117,6 +127,39 @@ class CriticalStep(float):
 
     def __repr__(self):
         return f"CriticalStep({float(self)!r}, {self.branch}, bond {self.bond})"
+
+
+class Relaxing:
+    """A bond law's explicitly updated relaxing state, for the time-step
+    estimate (returned by ``law.timestep_limits(bonds)``).
+
+    Parameters
+    ----------
+    rate : ndarray (nb,)
+        1 / tau [1/s] per live bond of the fastest relaxation acting on an
+        integrated degree of freedom (0 where none acts).
+    w2_known : ndarray (nb,) or float
+        w0^2 [rad^2/s^2] of the mode the state relaxes, for the known-unstable
+        bound: (dt w0)^2 + 2 dt rate < 4 is certainly violated above the
+        step it gives; 0 where only the update's own dt rate < 2 is known.
+    """
+
+    def __init__(self, rate, w2_known=0.0):
+        self.rate, self.w2_known = np.asarray(rate, dtype=float), w2_known
+
+
+class Dashpot:
+    """A bond law's dashpot on the half-step velocity (axial and shear, no
+    rotational part), for the time-step estimate.
+
+    Parameters
+    ----------
+    coefficient : ndarray (nb,)
+        c [N s/m] per live bond.
+    """
+
+    def __init__(self, coefficient):
+        self.coefficient = np.asarray(coefficient, dtype=float)
 
 
 def _skews(v):
@@ -204,17 +247,6 @@ def _viscous_step(w2, rate):
         return 4.0 / (rate + np.sqrt(rate**2 + 4.0 * w2))
 
 
-def _burgers_rate(E, eta, EK, etaK):
-    """Fast relaxation rate r2 of the Burgers element (Maxwell's E / eta for
-    a rigid Kelvin arm)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a, b, c = E / eta, E / etaK, EK / etaK
-        tr = a + b + c
-        det = a * c
-        r2 = 0.5 * tr + np.sqrt(np.maximum(0.25 * tr**2 - det, 0.0))
-    return np.where(np.isinf(EK), a, r2)
-
-
 def bond_laws(scene):
     """The laws of the scene's BondForce systems."""
     from viscobond.systems.bond_force import BondForce
@@ -299,14 +331,31 @@ def unstable_step(scene, law=None):
     return _known_unstable(_bonded(scene, law))
 
 
-class _Namespace:
-    pass
+class LiveBonds:
+    """What a law's :meth:`~systems.bond_laws.base.BondLaw.moduli` and
+    ``timestep_limits`` see: the intact bonds' columns by name
+    (``bonds.young`` ... restricted to the live rows ``live``; lazy columns
+    never set read as their defaults), their areas ``A`` [m^2] and initial
+    lengths ``L`` [m], and per bond whether an end translates freely
+    (``trans_free``), rotates freely (``rot_free``) and the axial pair value
+    ``w2_axial`` = k_a (1 / m_i + 1 / m_j) [rad^2/s^2]."""
+
+    def __init__(self, bonds, live):
+        self._bonds, self.live = bonds, live
+        self.i, self.j = bonds.i[live], bonds.j[live]
+        self.L = bonds.length_init[live]
+
+    def __getattr__(self, name):
+        if name.startswith("_"):
+            raise AttributeError(name)
+        try:
+            return self._bonds.peek(name)[self.live]
+        except TableError as err:
+            raise AttributeError(f"critical_timestep: {err}") from None
 
 
 def _bonded(scene, law):
     """The intact bonds' data, scales and mass-normalised blocks."""
-    from viscobond.systems.bond_laws import Burgers, Elastic, KelvinVoigt, Maxwell
-
     laws = bond_laws(scene) if law is None else [law]
     bonds = scene.tables.get("bonds")
     p = scene.tables.get("particles")
@@ -316,21 +365,20 @@ def _bonded(scene, law):
                          "bonds acting through a BondForce law (contacts are not estimated); "
                          "give dt explicitly")
     for law_ in laws:
-        if not isinstance(law_, (Maxwell, Burgers, Elastic, KelvinVoigt)):
-            raise ValueError(f"critical_timestep: no estimate for the bond law {law_!r}")
-    ns = _Namespace()
-    ns.laws, ns.live, ns.n_particles = laws, live, len(p)
-    ns.i, ns.j = i, j = bonds.i[live], bonds.j[live]
-    R, ns.E, ns.nu = bonds.radius[live], bonds.young[live], bonds.poisson[live]
-    ns.L = bonds.length_init[live]
+        if not callable(getattr(law_, "moduli", None)):
+            raise ValueError(f"critical_timestep: the bond law {law_!r} declares no moduli() "
+                             f"(see systems.bond_laws.base.BondLaw)")
+    ns = LiveBonds(bonds, live)
+    ns.laws, ns.n_particles = laws, len(p)
+    i, j = ns.i, ns.j
+    R = ns.radius
     ns.A = np.pi * R**2
     I2 = 0.25 * ns.A * R**2
-    ns.G = ns.E / (2 * (1 + ns.nu))
-    ns.k_a, k_s = ns.E * ns.A / ns.L, ns.G * ns.A / ns.L
-    k_b, k_tor = ns.E * I2 / ns.L, ns.G * 2 * I2 / ns.L
-    ns.eta = bonds.viscosity[live]
-    ns.kelvin_young = bonds.peek("kelvin_young")[live]
-    ns.kelvin_viscosity = bonds.peek("kelvin_viscosity")[live]
+    moduli = [law_.moduli(ns) for law_ in laws]
+    E = np.max([m[0] for m in moduli], axis=0)  # several laws on one table: the stiffest
+    G = np.max([m[1] for m in moduli], axis=0)
+    ns.k_a, k_s = E * ns.A / ns.L, G * ns.A / ns.L
+    k_b, k_tor = E * I2 / ns.L, G * 2 * I2 / ns.L
 
     ns.st = st = np.where(p.fixed_translation, 0.0, 1.0 / np.sqrt(p.mass))
     sr = np.where(p.fixed_rotation, 0.0, 1.0 / np.sqrt(p.inertia))
@@ -372,38 +420,27 @@ def _known_unstable(ns):
 
 
 def _rates(ns, bound, iterations):
-    """Per law with a viscous limit: (rate per bond for the estimate (None
-    unless ``bound`` is given), known-unstable step per bond)."""
-    from viscobond.systems.bond_laws import Burgers, KelvinVoigt, Maxwell
-
+    """Per viscous limit the laws declare (``law.timestep_limits(ns)``:
+    :class:`Relaxing` or :class:`Dashpot`): (rate per bond for the estimate
+    (None unless ``bound`` is given), known-unstable step per bond)."""
     i, j, st = ns.i, ns.j, ns.st
-    any_free = ns.trans_free | ns.rot_free
     out = []
     for law in ns.laws:
-        explicit = getattr(law, "relaxation", None) == "explicit"
-        if isinstance(law, (Maxwell, Burgers)) and explicit:
-            with np.errstate(divide="ignore"):
-                if isinstance(law, Burgers):
-                    rn = _burgers_rate(ns.E, ns.eta, ns.kelvin_young, ns.kelvin_viscosity)
-                    rt = _burgers_rate(ns.G, ns.eta, ns.kelvin_young / (2 * (1 + ns.nu)),
-                                       ns.kelvin_viscosity)
-                else:
-                    rn, rt = ns.E / ns.eta, ns.G / ns.eta
-            rate = np.maximum(np.where(ns.trans_free, rn, 0.0), np.where(any_free, rt, 0.0))
-            if getattr(law, "relax_moments", False):
-                rate = np.maximum(rate, np.where(ns.rot_free, rn, 0.0))
-            # Burgers: only forward Euler's own limit dt r2 < 2 is known
-            w2 = 0.0 if isinstance(law, Burgers) else np.where(ns.trans_free, ns.w2_axial, 0.0)
-            out.append((rate, _viscous_step(w2, rate)))
-        elif isinstance(law, KelvinVoigt):
-            c = ns.eta * ns.A / ns.L
-            gamma = None
-            if bound is not None:
-                zero = np.zeros_like(c)
-                dblocks = bond_blocks(ns.rc, c, c, zero, zero, ns.scale)
-                gamma = np.full(len(c), block_bound(dblocks, i, j, ns.n_particles,
-                                                    iterations)[0])
-            out.append((gamma, _viscous_step(ns.w2_axial, c * (st[i] ** 2 + st[j] ** 2))))
+        for limit in law.timestep_limits(ns):
+            if isinstance(limit, Relaxing):
+                out.append((limit.rate, _viscous_step(limit.w2_known, limit.rate)))
+            elif isinstance(limit, Dashpot):
+                c = limit.coefficient
+                gamma = None
+                if bound is not None:
+                    zero = np.zeros_like(c)
+                    dblocks = bond_blocks(ns.rc, c, c, zero, zero, ns.scale)
+                    gamma = np.full(len(c), block_bound(dblocks, i, j, ns.n_particles,
+                                                        iterations)[0])
+                out.append((gamma, _viscous_step(ns.w2_axial, c * (st[i] ** 2 + st[j] ** 2))))
+            else:
+                raise TypeError(f"critical_timestep: {law!r}.timestep_limits gave {limit!r}, "
+                                f"not a Relaxing or a Dashpot")
     return out
 
 

@@ -12,7 +12,8 @@ _NONE = np.zeros(0, dtype=np.bool_)
 
 
 class BondForce(System):
-    """Update every intact bond's state with ``law`` and apply the loads.
+    """Update every intact bond's state with ``law`` (default ``Maxwell()``)
+    and apply the loads.
 
     The law (e.g. :class:`systems.bond_laws.Maxwell`) declares the bond
     columns it reads and the state columns it writes; this system adds them
@@ -28,8 +29,12 @@ class BondForce(System):
     requires = ("particles", "bonds")
     accumulates = ("particles.force", "particles.torque")
 
-    def __init__(self, law, trigger=None):
+    def __init__(self, law=None, trigger=None):
         super().__init__(trigger)
+        if law is None:
+            from viscobond.systems.bond_laws import Maxwell  # the package's default law
+
+            law = Maxwell()
         if not isinstance(law, BondLaw):
             hint = f" (a class: did you mean {law.__name__}()?)" if isinstance(law, type) else ""
             raise TypeError(f"BondForce.law: expected a bond law such as Maxwell(), got "

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from viscobond.systems.bond_laws.base import KINEMATICS, MATERIAL, STATE, BondLaw, relaxation_mode
+from viscobond.systems.bond_laws.base import (KINEMATICS, MATERIAL, STATE, BondLaw,
+                                              explicit_relaxation, relaxation_mode)
 from viscobond.systems.kernels.bond_laws.burgers import burgers
 
 
@@ -87,6 +88,18 @@ class Burgers(BondLaw):
         self._mode = relaxation_mode("Burgers", relaxation)
         self.relaxation = relaxation
 
+    def timestep_limits(self, bonds):
+        """Explicit relaxation: the fast rate r2 of the element (normal: E,
+        eta, E_K, eta_K; tangential: the shear moduli), an estimate; only
+        forward Euler's own dt r2 < 2 is known to be unstable."""
+        if self.relaxation != "explicit":
+            return ()
+        E, G = self.moduli(bonds)
+        shear = 1 / (2 * (1 + bonds.poisson))
+        rn = fast_rate(E, bonds.viscosity, bonds.kelvin_young, bonds.kelvin_viscosity)
+        rt = fast_rate(G, bonds.viscosity, bonds.kelvin_young * shear, bonds.kelvin_viscosity)
+        return (explicit_relaxation(bonds, rn, rt, known=False),)
+
     def update(self, view) -> int:
         b = view.bonds
         return burgers(b.radius, b.young, b.poisson, b.viscosity, b.kelvin_young,
@@ -120,3 +133,15 @@ class Burgers(BondLaw):
                 raise ValueError(f"Burgers: bonds.kelvin_viscosity = {eta[b]} on bond {b} makes "
                                  f"the rate {name} / kelvin_viscosity overflow "
                                  f"({getattr(bonds, name)[b]} / {eta[b]})")
+
+
+def fast_rate(E, eta, EK, etaK):
+    """Fast relaxation rate r2 [1/s] of the Burgers element (Maxwell's
+    E / eta for a rigid Kelvin arm): the larger root of
+    r^2 - (E / eta + E / eta_K + E_K / eta_K) r + E E_K / (eta eta_K)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a, b, c = E / eta, E / etaK, EK / etaK
+        tr = a + b + c
+        det = a * c
+        r2 = 0.5 * tr + np.sqrt(np.maximum(0.25 * tr**2 - det, 0.0))
+    return np.where(np.isinf(EK), a, r2)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from viscobond.engine.timestep import Dashpot
 from viscobond.systems.bond_laws.base import BondLaw
 from viscobond.systems.bond_laws.elastic import READS, WRITES, update
 
@@ -34,6 +35,10 @@ class KelvinVoigt(BondLaw):
 
     reads = READS
     state = WRITES
+
+    def timestep_limits(self, bonds):
+        """The dashpot eta A / L_init on the half-step velocity."""
+        return (Dashpot(bonds.viscosity * bonds.A / bonds.L),)
 
     def update(self, view) -> int:
         return update(view, True)

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from viscobond.engine.pipeline import flag
 from viscobond.systems.bond_laws.base import (
     KINEMATICS,
     MATERIAL,
     MAXWELL_RELAXATION,
     BondLaw,
+    explicit_relaxation,
     relaxation_mode,
 )
 from viscobond.systems.kernels.bond_laws.maxwell import maxwell
@@ -55,6 +58,16 @@ class Maxwell(BondLaw):
         self._mode = relaxation_mode("Maxwell", relaxation, MAXWELL_RELAXATION)
         self.relaxation = relaxation
         self.relax_moments = flag("Maxwell.relax_moments", relax_moments)
+
+    def timestep_limits(self, bonds):
+        """Explicit relaxation: tau_n = eta / E, tau_t = eta / G (the module
+        docstring of engine.timestep); the other updates add no limit."""
+        if self.relaxation != "explicit":
+            return ()
+        E, G = self.moduli(bonds)
+        with np.errstate(divide="ignore"):
+            return (explicit_relaxation(bonds, E / bonds.viscosity, G / bonds.viscosity,
+                                        self.relax_moments),)
 
     def update(self, view) -> int:
         b = view.bonds

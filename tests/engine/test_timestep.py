@@ -281,3 +281,69 @@ def test_burgers_explicit_estimate_is_below_the_blow_up_step(tau_w0, kelvin, tau
                                 iterations=10)
     assert 0.9 * observed <= estimate <= observed, (float(estimate), observed)
     assert estimate.unstable_above >= observed
+
+
+# -- the law protocol: the estimate asks the law --------------------------------------------
+class ScaledMaxwell(Maxwell):
+    """A user's law (outside the package): Maxwell whose instantaneous moduli
+    it declares as ``factor`` times the table's. It only declares; the
+    kernel stays Maxwell's, so only the estimate is under test."""
+
+    def __init__(self, factor, relaxation="explicit"):
+        super().__init__(relaxation)
+        self.factor = factor
+
+    def moduli(self, bonds):
+        E, G = super().moduli(bonds)
+        return self.factor * E, self.factor * G
+
+
+def test_engine_names_no_bond_law_class():
+    """engine/ imports nothing from systems.bond_laws (the laws declare their
+    moduli and viscous limits; critical_timestep only asks)."""
+    import ast
+    import pathlib
+
+    import viscobond.engine as engine
+
+    for path in pathlib.Path(engine.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                assert "bond_laws" not in (node.module or ""), (path.name, node.module)
+            elif isinstance(node, ast.Import):
+                assert not any("bond_laws" in a.name for a in node.names), path.name
+
+
+def test_the_estimate_follows_the_moduli_a_law_declares():
+    """Four times the stiffness halves the elastic step, exactly."""
+    p, b = chain()
+    plain = critical_timestep(scene_of(p, b, Maxwell("exponential")))
+    stiff = critical_timestep(scene_of(p, b, ScaledMaxwell(4.0, "exponential")))
+    assert float(stiff) == pytest.approx(0.5 * float(plain), rel=1e-12)
+    assert stiff.unstable_above == pytest.approx(0.5 * plain.unstable_above, rel=1e-12)
+
+
+def test_a_law_with_no_viscous_limit_gets_the_elastic_estimate():
+    """A BondLaw subclass declaring nothing (its update exact or stable) is
+    estimated from the default moduli: the elastic limit, no viscous branch."""
+    from viscobond.systems.bond_laws.base import BondLaw
+
+    class Declares(BondLaw):
+        reads = Maxwell.reads
+
+    make = anchored(0.3)
+    p, b = make()
+    w0 = np.sqrt(bond_stiffness(b)["k_a"][0] / p.mass[1])
+    estimate = critical_timestep(scene_of(p, b), law=Declares())
+    assert estimate.branch == "translational"
+    assert float(estimate) == pytest.approx(2 / w0, rel=1e-9)
+
+
+def test_a_limit_that_is_neither_relaxing_nor_dashpot_is_a_type_error():
+    class Odd(Maxwell):
+        def timestep_limits(self, bonds):
+            return ("fast",)
+
+    p, b = anchored(1.0)()
+    with pytest.raises(TypeError, match="Relaxing or a Dashpot"):
+        critical_timestep(scene_of(p, b), law=Odd())
