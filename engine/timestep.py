@@ -89,7 +89,8 @@ import numpy as np
 
 from viscobond.engine.table import TableError
 
-#: bonds per chunk of 12 x 12 blocks (~1.2 kB each)
+#: bonds per chunk (12 x 12 blocks of ~1.2 kB each for the estimate; some
+#: 100 B each for the streamed refusal check)
 CHUNK = 65_536
 
 
@@ -313,7 +314,7 @@ def critical_timestep(scene, law=None, iterations: int = 40) -> CriticalStep:
                          "freedom is fixed (prescribed); give dt explicitly")
     rotational = float(np.sum(vec[3:] ** 2)) > 0.5
     elastic = 2.0 / math.sqrt(bound)
-    unstable, unstable_bond, unstable_branch = _known_unstable(ns)
+    unstable, unstable_bond, unstable_branch = unstable_step(scene, law)
     viscous, viscous_bond = _viscous(ns, bound, int(iterations))
     info = dict(elastic=elastic, viscous=viscous, unstable_above=unstable,
                 unstable_bond=unstable_bond, unstable_branch=unstable_branch,
@@ -327,8 +328,33 @@ def critical_timestep(scene, law=None, iterations: int = 40) -> CriticalStep:
 
 def unstable_step(scene, law=None):
     """(dt, bond, branch): a step above ``dt`` is certainly unstable (the
-    cheap part of :func:`critical_timestep`, what Scene.run checks)."""
-    return _known_unstable(_bonded(scene, law))
+    cheap part of :func:`critical_timestep`, what Scene.run checks).
+
+    Streamed over chunks of :data:`CHUNK` bonds in closed form
+    (:func:`~systems.kernels.timestep.pair_modes`), so its memory does not
+    grow with the bonds beyond one chunk's columns."""
+    from viscobond.systems.kernels.timestep import pair_modes
+
+    laws, bonds, p, live, st, sr = _setup(scene, law)
+    best = (math.inf, -1, "translational")
+    for s in range(0, len(live), CHUNK):
+        ns = _chunk(laws, bonds, p, live[s:s + CHUNK], st, sr)
+        w2, rotational = pair_modes(p.position, ns.i, ns.j, ns.k_a, ns.k_s, ns.k_b, ns.k_tor,
+                                    st, sr)
+        b = int(np.argmax(w2))
+        if w2[b] > 0 and 2.0 / math.sqrt(w2[b]) < best[0]:
+            best = (2.0 / math.sqrt(w2[b]), int(ns.live[b]),
+                    "rotational" if rotational[b] else "translational")
+        known = [known for _, known in _rates(ns, None, 0)]
+        if known:
+            known = np.min(known, axis=0)
+            b = int(np.argmin(known))
+            if known[b] < best[0]:
+                best = (float(known[b]), int(ns.live[b]), "viscous")
+    if best[1] < 0:
+        raise ValueError("critical_timestep: nothing to estimate from: every bonded degree of "
+                         "freedom is fixed (prescribed); give dt explicitly")
+    return best
 
 
 class LiveBonds:
@@ -354,8 +380,10 @@ class LiveBonds:
             raise AttributeError(f"critical_timestep: {err}") from None
 
 
-def _bonded(scene, law):
-    """The intact bonds' data, scales and mass-normalised blocks."""
+def _setup(scene, law):
+    """(laws, bonds, particles, live bond rows, per-particle 1 / sqrt(mass)
+    and 1 / sqrt(inertia), 0 where fixed), or ValueError: nothing to
+    estimate from."""
     laws = bond_laws(scene) if law is None else [law]
     bonds = scene.tables.get("bonds")
     p = scene.tables.get("particles")
@@ -368,8 +396,17 @@ def _bonded(scene, law):
         if not callable(getattr(law_, "moduli", None)):
             raise ValueError(f"critical_timestep: the bond law {law_!r} declares no moduli() "
                              f"(see systems.bond_laws.base.BondLaw)")
+    st = np.where(p.fixed_translation, 0.0, 1.0 / np.sqrt(p.mass))
+    sr = np.where(p.fixed_rotation, 0.0, 1.0 / np.sqrt(p.inertia))
+    return laws, bonds, p, live, st, sr
+
+
+def _chunk(laws, bonds, p, live, st, sr):
+    """The :class:`LiveBonds` of the rows ``live`` with their stiffnesses
+    (k_a, k_s, k_b, k_tor from the laws' moduli), free ends and axial pair
+    w0^2."""
     ns = LiveBonds(bonds, live)
-    ns.laws, ns.n_particles = laws, len(p)
+    ns.laws, ns.n_particles, ns.st = laws, len(p), st
     i, j = ns.i, ns.j
     R = ns.radius
     ns.A = np.pi * R**2
@@ -377,11 +414,19 @@ def _bonded(scene, law):
     moduli = [law_.moduli(ns) for law_ in laws]
     E = np.max([m[0] for m in moduli], axis=0)  # several laws on one table: the stiffest
     G = np.max([m[1] for m in moduli], axis=0)
-    ns.k_a, k_s = E * ns.A / ns.L, G * ns.A / ns.L
-    k_b, k_tor = E * I2 / ns.L, G * 2 * I2 / ns.L
+    ns.k_a, ns.k_s = E * ns.A / ns.L, G * ns.A / ns.L
+    ns.k_b, ns.k_tor = E * I2 / ns.L, G * 2 * I2 / ns.L
+    ns.trans_free = ~p.fixed_translation[i] | ~p.fixed_translation[j]
+    ns.rot_free = ~p.fixed_rotation[i] | ~p.fixed_rotation[j]
+    ns.w2_axial = ns.k_a * (st[i] ** 2 + st[j] ** 2)
+    return ns
 
-    ns.st = st = np.where(p.fixed_translation, 0.0, 1.0 / np.sqrt(p.mass))
-    sr = np.where(p.fixed_rotation, 0.0, 1.0 / np.sqrt(p.inertia))
+
+def _bonded(scene, law):
+    """The intact bonds' data, scales and mass-normalised 12 x 12 blocks."""
+    laws, bonds, p, live, st, sr = _setup(scene, law)
+    ns = _chunk(laws, bonds, p, live, st, sr)
+    i, j = ns.i, ns.j
     per_particle = np.concatenate([np.repeat(st[:, None], 3, 1), np.repeat(sr[:, None], 3, 1)], 1)
     dof = np.concatenate([6 * i[:, None] + np.arange(6), 6 * j[:, None] + np.arange(6)], 1)
     ns.scale = per_particle.reshape(-1)[dof]
@@ -389,34 +434,9 @@ def _bonded(scene, law):
     ns.blocks = np.empty((len(live), 12, 12))
     for s in range(0, len(live), CHUNK):
         c = slice(s, s + CHUNK)
-        ns.blocks[c] = bond_blocks(ns.rc[c], ns.k_a[c], k_s[c], k_b[c], k_tor[c], ns.scale[c])
-    ns.trans_free = ~p.fixed_translation[i] | ~p.fixed_translation[j]
-    ns.rot_free = ~p.fixed_rotation[i] | ~p.fixed_rotation[j]
-    ns.w2_axial = ns.k_a * (st[i] ** 2 + st[j] ** 2)
+        ns.blocks[c] = bond_blocks(ns.rc[c], ns.k_a[c], ns.k_s[c], ns.k_b[c], ns.k_tor[c],
+                                   ns.scale[c])
     return ns
-
-
-def _known_unstable(ns):
-    """min over bonds of 2 / sqrt(lambda_max(A_b)) and the explicit
-    relaxation's / dashpot's pair limits: (dt, bond, branch)."""
-    pair_w2 = np.empty(len(ns.live))
-    for s in range(0, len(ns.live), CHUNK):
-        c = slice(s, s + CHUNK)
-        pair_w2[c] = np.linalg.eigvalsh(ns.blocks[c])[:, -1]
-    b = int(np.argmax(pair_w2))
-    if not pair_w2[b] > 0:
-        raise ValueError("critical_timestep: nothing to estimate from: every bonded degree of "
-                         "freedom is fixed (prescribed); give dt explicitly")
-    top = np.linalg.eigh(ns.blocks[b])[1][:, -1]
-    branch = "rotational" if np.sum(top[[3, 4, 5, 9, 10, 11]] ** 2) > 0.5 else "translational"
-    unstable, bond = 2.0 / math.sqrt(pair_w2[b]), int(ns.live[b])
-    known = [known for _, known in _rates(ns, None, 0)]
-    if known:
-        known = np.min(known, axis=0)
-        b = int(np.argmin(known))
-        if known[b] < unstable:
-            unstable, bond, branch = float(known[b]), int(ns.live[b]), "viscous"
-    return unstable, bond, branch
 
 
 def _rates(ns, bound, iterations):

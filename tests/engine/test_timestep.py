@@ -347,3 +347,35 @@ def test_a_limit_that_is_neither_relaxing_nor_dashpot_is_a_type_error():
     p, b = anchored(1.0)()
     with pytest.raises(TypeError, match="Relaxing or a Dashpot"):
         critical_timestep(scene_of(p, b), law=Odd())
+
+
+@pytest.mark.parametrize("make", [chain, lattice], ids=["chain", "lattice"])
+def test_closed_form_pair_modes_equal_the_12_by_12_eigenproblem(make):
+    """The refusal check's per-bond w^2 (systems.kernels.timestep.pair_modes,
+    closed form) against LAPACK's eigh of each bond's 12 x 12 block, with
+    random fixed ends and perturbed geometry: 1e-13 of the largest (the
+    blocks' round-off is some 1e-15), and the same branch wherever the top
+    eigenvalue is separated from the next but one (the shear-bending mode
+    is double: its two copies, across e2 and e3, have the same rotation
+    share, so any vector of their plane gives the same branch)."""
+    from viscobond.engine import timestep
+    from viscobond.systems.kernels.timestep import pair_modes
+
+    p, b = make()
+    rng = np.random.default_rng(3)
+    for trial in range(4):
+        if trial:
+            p.fixed_translation[:] = rng.random(len(p)) < 0.25
+            p.fixed_rotation[:] = rng.random(len(p)) < 0.25
+            p.position = p.position + rng.normal(0, 2e-5, p.position.shape)
+        ns = timestep._bonded(scene_of(p, b, Maxwell("exponential")), None)
+        w2_ref, modes = np.linalg.eigh(ns.blocks)
+        st = np.where(p.fixed_translation, 0.0, 1 / np.sqrt(p.mass))
+        sr = np.where(p.fixed_rotation, 0.0, 1 / np.sqrt(p.inertia))
+        w2, rotational = pair_modes(p.position, ns.i, ns.j, ns.k_a, ns.k_s, ns.k_b, ns.k_tor,
+                                    st, sr)
+        assert np.abs(w2 - w2_ref[:, -1]).max() <= 1e-13 * w2_ref[:, -1].max()
+        separated = w2_ref[:, -1] - w2_ref[:, -3] > 1e-6 * w2_ref[:, -1]
+        want = np.sum(modes[:, [3, 4, 5, 9, 10, 11], -1] ** 2, axis=1) > 0.5
+        assert separated.any()
+        np.testing.assert_array_equal(rotational[separated], want[separated])
