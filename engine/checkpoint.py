@@ -34,6 +34,7 @@ crash mid-write leaves the previous checkpoint intact.
 from __future__ import annotations
 
 import contextlib
+import errno
 import importlib
 import io
 import os
@@ -44,6 +45,7 @@ import netCDF4
 import numpy as np
 
 from viscobond.engine.records import ROWS
+from viscobond.engine.system import Clock
 from viscobond.engine.triggers import always
 
 #: Version of the checkpoint layout; load refuses others.
@@ -82,28 +84,76 @@ def save(scene, path) -> None:
 
 
 def load(path):
-    """The Scene saved in ``path`` by :func:`save`."""
+    """The Scene saved in ``path`` by :func:`save`.
+
+    Raises
+    ------
+    FileNotFoundError
+        No file ``path`` (the message names it).
+    CheckpointError
+        ``path`` is not a checkpoint this version loads: not a NetCDF file,
+        a NetCDF file that is not a viscobond checkpoint (a Recorder's
+        output, say), another format, or a damaged checkpoint; the message
+        names the file and what is wrong.
+    """
     from viscobond.engine.scene import Scene
 
     path = os.fspath(path)
-    with netCDF4.Dataset(path) as nc:
+    if not os.path.exists(path):
+        raise FileNotFoundError(errno.ENOENT, "Scene.load: no such checkpoint file", path)
+    if os.path.isdir(path):
+        raise CheckpointError(f"{path}: a folder, not a checkpoint file")
+    try:
+        nc = netCDF4.Dataset(path)
+    except OSError as exc:
+        if isinstance(exc, (FileNotFoundError, PermissionError)):
+            raise
+        raise CheckpointError(f"{path}: not a viscobond checkpoint: not a readable "
+                              f"NetCDF4 file ({exc.strerror or exc}); checkpoints are written by "
+                              f"Scene.save or Scene.run(checkpoint=...)") from exc
+    with nc:
         nc.set_auto_mask(False)
         attrs = {k: nc.getncattr(k) for k in nc.ncattrs()}
-        if attrs.get("viscobond_checkpoint") != FORMAT:
-            raise CheckpointError(f"{path}: not a viscobond checkpoint of format {FORMAT} "
-                                  f"(attribute viscobond_checkpoint = "
-                                  f"{attrs.get('viscobond_checkpoint')!r})")
-        tables = [_read_table(nc.groups[name], path) for name in _names(attrs["tables"])]
-        pipeline = _loads(_bytes(nc["pipeline"]), f"{path}: the pipeline")
-    seed = attrs["seed"]
+        _check_format(path, attrs, nc)
+        try:
+            tables = [_read_table(nc.groups[name], path) for name in _names(attrs["tables"])]
+            pipeline = _loads(_bytes(nc["pipeline"]), f"{path}: the pipeline")
+            seed = attrs["seed"]
+            clock = {name: attrs[name] for name in Clock.__slots__}
+        except (KeyError, IndexError, AttributeError) as exc:
+            raise CheckpointError(f"{path}: a damaged or incomplete viscobond checkpoint: "
+                                  f"{_missing(exc)} is missing") from exc
     scene = Scene(pipeline=pipeline, seed=None if isinstance(seed, str) else int(seed))
     for table in tables:
         scene.add(table)
-    clock = scene.clock
-    for name in clock.__slots__:
+    for name in scene.clock.__slots__:
         kind = int if name in ("step", "origin_step") else float
-        setattr(clock, name, kind(attrs[name]))
+        setattr(scene.clock, name, kind(clock[name]))
     return scene
+
+
+def _check_format(path, attrs, nc):
+    """CheckpointError unless the root attributes are those of a checkpoint
+    of this format."""
+    found = attrs.get("viscobond_checkpoint")
+    if found is None:
+        what = ("a viscobond Recorder's output (samples of a run)"
+                if "position" in nc.variables or "plan" in attrs or "viscobond_version" in attrs
+                else "a NetCDF file")
+        raise CheckpointError(f"{path}: not a viscobond checkpoint: {what} without the "
+                              f"viscobond_checkpoint attribute; checkpoints are written by "
+                              f"Scene.save or Scene.run(checkpoint=...)")
+    if found != FORMAT:
+        raise CheckpointError(f"{path}: a viscobond checkpoint of format {found} "
+                              f"(attribute viscobond_checkpoint); this version loads format "
+                              f"{FORMAT} only")
+
+
+def _missing(exc):
+    """What a KeyError, IndexError or AttributeError of reading says is missing."""
+    if isinstance(exc, KeyError) and exc.args:
+        return repr(exc.args[0])
+    return str(exc) or type(exc).__name__
 
 
 # -- writing -------------------------------------------------------------------

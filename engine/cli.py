@@ -46,19 +46,25 @@ def _render(args):
     name = os.path.splitext(os.path.basename(args.result))[0]
     if select:
         name += "_" + "_".join(f"{dim}-{value}" for dim, value in select.items())
+    colour = None if args.colour == "none" else args.colour
     try:
         paths = visual.render(args.result, args.out, times=times, name=name,
-                              colour=args.colour, movie=args.movie,
-                              window_size=tuple(args.size), select=select)
+                              colour=colour, movie=args.movie,
+                              window_size=tuple(args.size), select=select, view=args.view,
+                              azimuth=args.azimuth, elevation=args.elevation,
+                              broken=args.broken)
+        for path in paths:
+            print(path)
+        if args.vtk:
+            for path in visual.export_vtk(args.result, os.path.join(args.out, f"{name}_vtk"),
+                                          name=name, select=select).values():
+                if path:
+                    print(path)
     except (KeyError, ValueError) as error:  # what the file lacks, or an unclear choice
         raise SystemExit(f"viscobond render: {error.args[0]}") from None
-    for path in paths:
-        print(path)
-    if args.vtk:
-        for path in visual.export_vtk(args.result, os.path.join(args.out, f"{name}_vtk"),
-                                      name=name, select=select).values():
-            if path:
-                print(path)
+    except OSError as error:  # a file that is missing or cannot be read
+        raise SystemExit(f"viscobond render: {error.filename or args.result}: "
+                         f"{error.strerror or error}") from None
 
 
 def main(argv=None):
@@ -106,10 +112,10 @@ def main(argv=None):
 
     p = sub.add_parser("render", help="pictures and ParaView files of a recorded run",
                        description="Render a recorded run (NetCDF with position, particle "
-                                   "radius and, for bonds, i and j, as the studies write "
-                                   "it: see studies.visual.with_geometry) off-screen to "
-                                   "numbered PNGs, and optionally a movie and a VTK time "
-                                   "series.")
+                                   "radius and, for bonds, i and j, for walls their "
+                                   "normals and points, as the studies write it: see "
+                                   "studies.visual.with_geometry) off-screen to numbered "
+                                   "PNGs, and optionally a movie and a VTK time series.")
     p.add_argument("result", help="RESULT.nc")
     p.add_argument("--time", nargs="+", default=None,
                    help="sample times [s] (the nearest samples) or 'all' (default: the last)")
@@ -117,7 +123,19 @@ def main(argv=None):
     p.add_argument("--colour", default="auto",
                    help="bond colour: normal_stress, sigma, tau, strain, intact or a "
                         "recorded bond variable; default auto: normal_stress where the bond "
-                        "forces and moments are recorded, else strain, else intact")
+                        "forces and moments are recorded, else strain, else intact; "
+                        "none: no bonds. Broken bonds are drawn thin and grey (see --broken)")
+    p.add_argument("--broken", choices=("thin", "hide"), default="thin",
+                   help="broken bonds as thin grey tubes (default) or not at all")
+    p.add_argument("--view", choices=("auto", "side", "top", "iso"), default="auto",
+                   help="camera: side (horizontal, z up, along the walls' planes: "
+                        "perpendicular to the first wall's normal, else looking along +y), "
+                        "top (looking down z) or iso (from above at an angle); default auto: "
+                        "side when the run has walls, else along the thinnest axis")
+    p.add_argument("--azimuth", type=float, default=None, metavar="DEG",
+                   help="turn the camera of --view about z by DEG degrees")
+    p.add_argument("--elevation", type=float, default=None, metavar="DEG",
+                   help="raise the camera DEG degrees above the horizontal (90: from above)")
     p.add_argument("--select", action="append", default=[], metavar="NAME=VALUE",
                    help="the run to draw from a file of several stacked along NAME (the "
                         "law of compare_laws.nc, the case of a sweep.nc): its label, or "

@@ -560,12 +560,20 @@ def reaction_force(ds, bonds, particles):
                        "reaction force of the supports", ("xyz",))
 
 
-def with_geometry(ds, particles, bonds=None):
+def with_geometry(ds, particles, bonds=None, walls=None):
     """``ds`` with the scene's constants added as untimed variables:
     ``radius`` (particle,) [m], and with ``bonds`` ``i``, ``j``,
     ``bond_radius``, ``distance_init`` and ``length_init`` (bond,) [m], so
     that the Dataset (and a NetCDF file written from it) can be rendered and
     exported on its own.
+
+    With ``walls`` (the scene's :class:`components.Walls`) it adds
+    ``wall_normal`` (wall, xyz) and, unless the run recorded the wall
+    positions (``Recorder(..., "walls.point")``: ``wall_point`` (time, wall,
+    xyz), what :mod:`studies.visual` draws the walls at, sample by sample),
+    ``wall_point`` (wall, xyz). The table holds the walls where they are
+    now, so walls that move (any ``velocity``) need their points recorded:
+    ValueError otherwise. Recorded ``wall_normal`` values are kept.
 
     Examples
     --------
@@ -575,6 +583,10 @@ def with_geometry(ds, particles, bonds=None):
     >>> b = SimpleNamespace(i=np.array([0]), j=np.array([1]), radius=np.array([0.5]))
     >>> sorted(with_geometry(ds, p, b).data_vars)
     ['bond_radius', 'i', 'j', 'radius']
+    >>> w = SimpleNamespace(point=np.zeros((1, 3)), normal=np.array([[0.0, 0, 1]]),
+    ...                     velocity=np.zeros((1, 3)))
+    >>> sorted(with_geometry(ds, p, walls=w).data_vars)
+    ['radius', 'wall_normal', 'wall_point']
     """
     out = ds.copy()
     out["radius"] = ("particle", np.asarray(particles.radius, dtype=np.float64),
@@ -590,6 +602,19 @@ def with_geometry(ds, particles, bonds=None):
             if hasattr(bonds, name):
                 out[name] = ("bond", np.asarray(getattr(bonds, name), dtype=np.float64),
                              {"units": "m", "long_name": doc})
+    if walls is not None:
+        normal = np.asarray(walls.normal, dtype=np.float64).reshape(-1, 3)
+        if "wall_normal" not in out:
+            out["wall_normal"] = (("wall", "xyz"), normal,
+                                  {"units": "1", "long_name": "unit normal towards the particles"})
+        if "wall_point" not in out:
+            if np.any(np.asarray(walls.velocity)):
+                raise ValueError("with_geometry: the walls move (a non-zero velocity) and the "
+                                 "run did not record where: add 'walls.point' to the "
+                                 "Recorder's columns (Recorder(..., 'walls.point'))")
+            out["wall_point"] = (("wall", "xyz"),
+                                 np.asarray(walls.point, dtype=np.float64).reshape(-1, 3),
+                                 {"units": "m", "long_name": "a point of the wall's plane"})
     return out
 
 

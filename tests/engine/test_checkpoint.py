@@ -285,3 +285,54 @@ def test_bad_checkpoint_arguments_and_files(tmp_path):
     rec.run(steps=10, dt=DT, progress=False)
     with pytest.raises(CheckpointError, match="not a viscobond checkpoint"):
         Scene.load(tmp_path / "rec.nc")
+
+
+def test_files_that_are_not_checkpoints_are_named_with_what_is_wrong(tmp_path):
+    """A text file, a Recorder's NetCDF output, another NetCDF file, a
+    folder, a checkpoint of another format or a damaged one: CheckpointError
+    naming the file; a missing file: FileNotFoundError naming it."""
+    import netCDF4
+
+    text = tmp_path / "notes.txt"
+    text.write_text("step 100\n")
+    with pytest.raises(CheckpointError, match=r"notes\.txt: not a viscobond checkpoint: not a "
+                                              r"readable NetCDF4 file"):
+        Scene.load(text)
+    with pytest.raises(FileNotFoundError, match=r"no such checkpoint file: '.*missing\.nc'"):
+        Scene.load(tmp_path / "missing.nc")
+    with pytest.raises(CheckpointError, match="a folder, not a checkpoint file"):
+        Scene.load(tmp_path)
+    rec = block(path=tmp_path / "rec.nc")
+    rec.run(steps=10, dt=DT, progress=False)
+    with pytest.raises(CheckpointError, match=r"rec\.nc: not a viscobond checkpoint: a "
+                                              r"viscobond Recorder's output"):
+        Scene.load(tmp_path / "rec.nc")
+    xr.Dataset({"x": ("n", [1.0, 2.0])}).to_netcdf(tmp_path / "other.nc")
+    with pytest.raises(CheckpointError, match=r"other\.nc: not a viscobond checkpoint: a NetCDF "
+                                              r"file without the viscobond_checkpoint"):
+        Scene.load(tmp_path / "other.nc")
+    # a truncated checkpoint (a copy cut short) is not readable NetCDF
+    path = tmp_path / "state.nc"
+    block().save(path)
+    (tmp_path / "cut.nc").write_bytes(path.read_bytes()[:2000])
+    with pytest.raises(CheckpointError, match=r"cut\.nc: not a viscobond checkpoint"):
+        Scene.load(tmp_path / "cut.nc")
+    with netCDF4.Dataset(path, "a") as nc:
+        nc.setncattr("viscobond_checkpoint", 2)
+    with pytest.raises(CheckpointError, match=r"state\.nc: a viscobond checkpoint of format 2 "
+                                              r"\(attribute viscobond_checkpoint\); this "
+                                              r"version loads format 1"):
+        Scene.load(path)
+    # damaged: an attribute or a table group missing
+    for damage, missing in (("seed", "'seed'"), ("tables", "'ghosts'")):
+        block().save(path)
+        with netCDF4.Dataset(path, "a") as nc:
+            if damage == "seed":
+                nc.delncattr("seed")
+            else:
+                nc.setncattr("tables", nc.getncattr("tables") + " ghosts")
+        with pytest.raises(CheckpointError, match=rf"state\.nc: a damaged or incomplete "
+                                                  rf"viscobond checkpoint: {missing} is missing"):
+            Scene.load(path)
+    block().save(path)
+    assert Scene.load(path).step == 0  # and a whole one loads
