@@ -45,8 +45,9 @@ def test_broken_fraction_counts_the_recorded_intact_flags(smoke):
 
 def test_written_file_renders_the_crushing(smoke, capsys):
     """``viscobond render compression.nc``: positions and geometry are in
-    the file; the bonds are coloured by their strain (no bond forces are
-    recorded), the broken ones hidden."""
+    the file, the walls' normals and recorded points too; the intact bonds
+    are coloured by their strain (no bond forces are recorded), the broken
+    ones thin and grey."""
     import imageio.v3 as iio
 
     out, ds, _ = smoke
@@ -54,6 +55,8 @@ def test_written_file_renders_the_crushing(smoke, capsys):
         assert disk.position.dims == ("time", "particle", "xyz")
         assert disk.radius.sizes["particle"] == ds.attrs["particles"]
         assert disk.i.sizes["bond"] == ds.attrs["bonds"]
+        assert disk.wall_normal.dims == ("wall", "xyz")
+        assert disk.wall_point.dims == ("time", "wall", "xyz")
     capsys.readouterr()
     assert main(["render", str(out / "compression.nc"), "--out", str(out / "render"),
                  "--size", "320", "240", "--movie", "crush.gif", "--time", "0", "1"]) == 0
