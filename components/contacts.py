@@ -13,13 +13,16 @@ _OVERLAP = Column("overlap", unit="m", doc="overlap of the surfaces (negative: a
 
 class Contacts(Table):
     """Candidate particle-particle contacts: the Verlet list of
-    :class:`systems.NeighbourSearch` (pairs closer than the skin), one row per
-    pair i < j, sorted. The search rebuilds the rows; every other column is
-    carried over per pair, so the tangential history survives rebuilds.
+    :class:`systems.NeighbourSearch` (pairs closer than the skin, and the
+    pairs of bonds broken since the last build), one row per pair i < j:
+    sorted as built, the broken bonds' pairs appended after. The search
+    rebuilds the rows; every other column is carried over per pair, so the
+    tangential history survives rebuilds.
     """
 
     name = "contacts"
-    #: What the last build saw (positions, capacity, build count), or None.
+    #: What the last builds saw (positions, bonds, walls, capacity) and the
+    #: counts of builds, or None (see :class:`systems.NeighbourSearch`).
     build = None
     schema = (
         Column("i", dtype=np.int64, doc="first particle", check="nonnegative",

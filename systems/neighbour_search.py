@@ -1,4 +1,5 @@
-"""NeighbourSearch: Verlet lists of candidate contacts, rebuilt when needed."""
+"""NeighbourSearch: Verlet lists of candidate contacts, kept up to date at the
+cost of what changed."""
 
 from __future__ import annotations
 
@@ -7,41 +8,82 @@ import numpy as np
 from viscobond.components.contacts import Contacts, WallContacts
 from viscobond.engine.pipeline import flag, number
 from viscobond.engine.system import System
-from viscobond.systems.kernels.neighbour_search import max_displacement, verlet_pairs
+from viscobond.systems.kernels.neighbour_search import (build_pairs, build_wall_pairs,
+                                                        displacement_spread, same, unlisted,
+                                                        wall_approach)
+
+_NO_INDEX = np.empty(0, dtype=np.int64)
+_NO_FLAG = np.empty(0, dtype=np.bool_)
 
 
-def _lookup(sorted_keys, keys):
-    """Index of each key in ``sorted_keys`` (-1 where absent)."""
-    if len(sorted_keys) == 0:
-        return np.full(len(keys), -1)
-    at = np.minimum(np.searchsorted(sorted_keys, keys), len(sorted_keys) - 1)
-    return np.where(sorted_keys[at] == keys, at, -1)
-
-
-def _rebuild(table, keys, old_keys, **columns):
-    """Replace the rows of ``table`` by ``columns``, carrying every other
-    column over from the old row with the same key."""
-    order = np.argsort(old_keys, kind="stable")
-    found = _lookup(old_keys[order], keys)
-    kept = found >= 0
-    source = order[found[kept]]
+def _carry(table, source, **columns):
+    """Replace the rows of ``table`` by ``columns``; every other stored column
+    is taken from the old row ``source[k]`` (its default where -1)."""
+    kept = source >= 0
+    rows = source[kept]
     for c in table.schema:
-        if c.name not in columns:
-            values = c.empty(len(keys))
-            values[kept] = table._data[c.name][source]
-            columns[c.name] = values
+        if c.name in columns or c.name not in table._data:  # a lazy column never used
+            continue
+        values = c.empty(len(source))
+        values[kept] = table._data[c.name][rows]
+        columns[c.name] = values
     table.replace(**columns)
 
 
 class NeighbourSearch(System):
-    """Verlet lists of particle pairs whose surface gap is below ``skin`` [m]
-    and of particles within ``skin`` of a wall, built with a numba cell list
-    and rebuilt only when a particle or a wall has moved more than half the
-    skin since the last build, or a bond broke. Bonded pairs are left out
-    unless ``include_bonded`` (as MUSEN does). Every other column of the
-    contact tables is carried over per pair across rebuilds, so the
-    tangential contact history survives them. The list's buffer grows by
-    itself; there is no overflow to handle.
+    """Verlet lists of particle pairs whose surface gap is at most ``skin``
+    [m] (the contacts table: sorted by (i, j) as built, then the pairs of
+    the bonds broken since, as they broke) and of particles within
+    ``skin`` of a wall (wall_contacts, sorted by (wall, particle)), each
+    built in one compiled pass (cell list, exclusion of the intact bonded
+    pairs, history carried over). Bonded pairs are left out unless
+    ``include_bonded`` (as MUSEN does). Every other column of the contact
+    tables is carried over per pair across rebuilds, so the tangential
+    contact history survives them. The list's buffer grows by itself; there
+    is no overflow to handle.
+
+    What must be correct is only that every touching pair is listed; a list
+    may hold more (ContactForce gives a pair with a gap no force and clears
+    its spring). So each change costs only what it must:
+
+    * A bond breaks: its pair is appended to the pair list at once (no
+      history yet), whatever its gap; nothing is rebuilt (it drops out at
+      the next rebuild if by then its gap is above the skin). Nothing
+      depends on the order of the rows: ContactForce adds up their loads in
+      row order (the order changes round-off only) and a rebuild matches
+      the old rows by pair.
+    * The particles move relative to each other: the pair list is rebuilt
+      when max_p |d_p - c| > skin / 2, d_p the displacement of particle p
+      since the last pair build and c the centre of the bounding box of the
+      d_p. A common translation of the packing rebuilds nothing. No touching
+      pair is missed: a pair (p, q) left out of the build was bonded (and is
+      listed since its bond broke) or had a gap g0 > skin. With x = x0 + d,
+
+          |g - g0| = | |x0_q - x0_p + d_q - d_p| - |x0_q - x0_p| |
+                  <= |d_q - d_p|                   (triangle inequality)
+                   = |(d_q - c) - (d_p - c)| <= |d_q - c| + |d_p - c|
+                  <= 2 max_k |d_k - c| <= skin,
+
+      for any vector c, so g >= g0 - skin > 0: the pair does not touch.
+    * Particles and walls approach: the wall list is rebuilt, on its own,
+      when some particle-wall gap (x_p - point_w) . n_w - r_p has shrunk by
+      more than the skin since the last wall build, i.e. when
+      max_{w,p} (dpoint_w - d_p) . n_w > skin (dpoint_w: how far wall w
+      moved, see WallMotion). A pair left out had a gap >= skin; while no
+      gap shrank by more than skin, none is negative. Motion within a wall's
+      plane, or away from it, changes nothing.
+
+    A change these do not cover (particles added or removed, radii changed,
+    a bond intact again, bonds added or removed, a wall added or turned)
+    rebuilds the lists it concerns.
+
+    ``check=False`` rebuilds both lists every time the search runs, needed
+    or not (LAMMPS's ``neigh_modify check no``): for tests and comparisons,
+    the forces are the same either way.
+
+    ``contacts.build`` holds what the lists were built from and the counts:
+    ``count`` (runs that rebuilt a list), ``pair_count`` and ``wall_count``
+    (rebuilds of each list) and ``appended`` (pairs of broken bonds added).
 
     The search runs only when a later system reads its lists (a
     ContactForce); otherwise the plan drops it and it costs nothing.
@@ -55,13 +97,16 @@ class NeighbourSearch(System):
     restructures = ("contacts", "wall_contacts")
     writes = ("contacts.i", "contacts.j", "wall_contacts.wall", "wall_contacts.particle")
     on_demand = True
+    check = True  # (instances pickled before the option existed)
 
-    def __init__(self, skin: float, include_bonded: bool = False, trigger=None):
+    def __init__(self, skin: float, include_bonded: bool = False, trigger=None,
+                 check: bool = True):
         super().__init__(trigger)
         self.skin = number("NeighbourSearch.skin", skin)
         if not (np.isfinite(self.skin) and self.skin > 0):
             raise ValueError(f"NeighbourSearch.skin: must be finite and > 0, got {skin!r}")
         self.include_bonded = flag("NeighbourSearch.include_bonded", include_bonded)
+        self.check = flag("NeighbourSearch.check", check)
 
     def skip_reason(self, tables):
         # what it reads depends on the tables the scene has
@@ -74,39 +119,71 @@ class NeighbourSearch(System):
         return super().skip_reason(tables)
 
     def __repr__(self):
-        return f"NeighbourSearch(skin={self.skin!r}, include_bonded={self.include_bonded})"
+        return (f"NeighbourSearch(skin={self.skin!r}, include_bonded={self.include_bonded}"
+                f"{'' if self.check else ', check=False'})")
 
     def run(self, view):
         p = view.particles
         contacts = view.contacts.table
-        bonds = getattr(view, "bonds", None) if "bonds.intact" in self.reads else None
+        bonds = view.bonds if "bonds.intact" in self.reads else None
         walls = view.walls if "walls.point" in self.reads else None
-        intact = -1 if bonds is None else int(np.count_nonzero(bonds.intact))
-        last = contacts.build
-        if last is not None and last["particles"] == len(p) and last["intact"] == intact:
-            moved = max_displacement(p.position, last["position"])
-            if walls is not None:
-                moved = max(moved, max_displacement(walls.point, last["walls"]))
-            if moved <= 0.5 * self.skin:
-                return
+        intact = None if bonds is None else bonds.intact
         n = len(p)
-        pairs, capacity = verlet_pairs(p.position, p.radius, self.skin,
-                                       8 * n if last is None else last["capacity"])
-        keys = pairs[:, 0] * n + pairs[:, 1]
-        if bonds is not None and len(bonds.i):
-            keep = bonds.intact
-            bonded = np.sort(np.minimum(bonds.i[keep], bonds.j[keep]) * n
-                             + np.maximum(bonds.i[keep], bonds.j[keep]))
-            free = _lookup(bonded, keys) < 0
-            pairs, keys = pairs[free], keys[free]
-        _rebuild(contacts, keys, contacts.i * n + contacts.j, i=pairs[:, 0], j=pairs[:, 1])
-        if walls is not None:
+        last = contacts.build
+        fresh = (not self.check or last is None or "pair_count" not in last
+                 or last["particles"] != n
+                 or not same(last["radius"], p.radius))
+        pairs, wall_list, broken = fresh, fresh and walls is not None, None
+        if not fresh:
+            was = last["intact"]
+            if (intact is None) != (was is None) or (was is not None and len(was) != len(intact)):
+                pairs = True
+            elif was is not None and not same(was, intact):
+                if np.any(intact & ~was):
+                    pairs = True  # a bond intact again: its pair must go
+                else:
+                    broken = np.flatnonzero(was & ~intact)
+            if not pairs:
+                pairs = displacement_spread(p.position, last["position"]) > 0.5 * self.skin
+            if walls is not None:
+                point = last["walls"]
+                wall_list = (point is None or len(point) != len(walls.point)
+                             or not same(last["normals"], walls.normal)
+                             or wall_approach(p.position, last["wall_position"], walls.point,
+                                              point, walls.normal) > self.skin)
+        if not (pairs or wall_list or broken is not None):
+            return
+        build = dict(particles=n, count=0, pair_count=0, wall_count=0, appended=0,
+                     capacity=8 * n, walls=None, normals=None, wall_position=None)
+        if last is not None:
+            build.update(last)
+            build["particles"] = n
+        if broken is not None and not pairs:  # bonds broke: their pairs join the list
+            i, j = bonds.i[broken], bonds.j[broken]
+            i, j = np.minimum(i, j), np.maximum(i, j)
+            keep = unlisted(contacts.i, contacts.j, i, j)
+            if keep.any():
+                contacts.add(i=i[keep], j=j[keep])
+                build["appended"] += int(np.count_nonzero(keep))
+        if pairs:
+            bonded = (_NO_INDEX, _NO_INDEX, _NO_FLAG) if bonds is None else (
+                bonds.i, bonds.j, intact)
+            new, source, build["capacity"] = build_pairs(
+                p.position, p.radius, self.skin, *bonded, contacts.i, contacts.j,
+                build["capacity"])
+            _carry(contacts, source, i=new[:, 0], j=new[:, 1])
+            build.update(position=p.position.copy(), radius=p.radius.copy(),
+                         pair_count=build["pair_count"] + 1)
+        build["intact"] = None if intact is None else intact.copy()
+        if wall_list:
             table = view.wall_contacts.table
-            gap = np.einsum("wpk,wk->wp", p.position[None] - walls.point[:, None], walls.normal)
-            wall, particle = np.nonzero(gap - p.radius[None] < self.skin)
-            _rebuild(table, wall * n + particle, table.wall * n + table.particle,
-                     wall=wall, particle=particle)
-        contacts.build = dict(
-            particles=n, intact=intact, position=p.position.copy(), capacity=capacity,
-            walls=None if walls is None else walls.point.copy(),
-            count=1 if last is None else last["count"] + 1)
+            new, source = build_wall_pairs(p.position, p.radius, walls.point, walls.normal,
+                                           self.skin, table.wall, table.particle)
+            _carry(table, source, wall=new[:, 0], particle=new[:, 1])
+            build.update(walls=walls.point.copy(), normals=walls.normal.copy(),
+                         wall_position=p.position.copy(), wall_count=build["wall_count"] + 1)
+        if walls is None:
+            build.update(walls=None, normals=None, wall_position=None)
+        if pairs or wall_list:
+            build["count"] += 1
+        contacts.build = build

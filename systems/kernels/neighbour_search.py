@@ -1,4 +1,5 @@
-"""Cell-list kernels for finding pairs of nearby spheres."""
+"""Cell-list kernels for finding pairs of nearby spheres, and those of the
+Verlet lists of systems/neighbour_search.py."""
 
 from __future__ import annotations
 
@@ -103,33 +104,288 @@ def pairs_within_gap(position, radius, tolerance):
     return out[np.lexsort((out[:, 1], out[:, 0]))]
 
 
+# -- the Verlet lists of systems/neighbour_search.py -----------------------------
+
 @numba.njit(cache=True)
-def max_displacement(position, reference):
-    """Largest |position - reference| over rows [m]; (n, 3) float64 each."""
-    worst = 0.0
-    for p in range(position.shape[0]):
-        d2 = 0.0
+def _counting_grid(position, radius, skin):
+    """Cell list of the search: cubic cells no smaller than the largest
+    interaction range 2 max(r) + skin, and not so many that an empty grid
+    dominates (at most about n of them).
+
+    Returns (order, start, cell_of, dims, origin, cell): the particle indices
+    sorted by cell (counting sort, so by index within a cell),
+    ``start[c]:start[c + 1]`` the slice of ``order`` in cell ``c``, each
+    particle's cell (3, n) int64, the grid dimensions (3,), its origin (3,)
+    [m] and the cell size [m].
+    """
+    n = position.shape[0]
+    origin = np.empty(3)
+    top = np.empty(3)
+    for d in range(3):
+        origin[d] = position[0, d]
+        top[d] = position[0, d]
+    for p in range(n):
+        for d in range(3):
+            origin[d] = min(origin[d], position[p, d])
+            top[d] = max(top[d], position[p, d])
+    span = 0.0
+    rmax = radius[0]
+    for d in range(3):
+        span = max(span, top[d] - origin[d])
+    for p in range(n):
+        rmax = max(rmax, radius[p])
+    cell = max(2.0 * rmax + skin, span / n ** (1 / 3), 1e-300)
+    dims = np.empty(3, dtype=np.int64)
+    for d in range(3):
+        dims[d] = int((top[d] - origin[d]) / cell) + 1
+    cell_of = np.empty((3, n), dtype=np.int64)
+    ncell = dims[0] * dims[1] * dims[2]
+    start = np.zeros(ncell + 1, dtype=np.int64)
+    for p in range(n):
+        for d in range(3):
+            cell_of[d, p] = min(int((position[p, d] - origin[d]) / cell), dims[d] - 1)
+        c = cell_of[0, p] + dims[0] * (cell_of[1, p] + dims[1] * cell_of[2, p])
+        start[c + 1] += 1
+    for c in range(ncell):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for p in range(n):
+        c = cell_of[0, p] + dims[0] * (cell_of[1, p] + dims[1] * cell_of[2, p])
+        order[fill[c]] = p
+        fill[c] += 1
+    return order, start, cell_of, dims, origin, cell
+
+
+@numba.njit(cache=True, inline="always")
+def _before(a0, a1, b0, b1):
+    """(a0, a1) < (b0, b1), lexicographically."""
+    return a0 < b0 or (a0 == b0 and a1 < b1)
+
+
+@numba.njit(cache=True)
+def _sorted_rows(first, second):
+    """The rows of (first, second) in lexicographic order (stable: equal keys
+    keep their order): arange when they already are strictly increasing."""
+    m = first.shape[0]
+    strict = True
+    for k in range(1, m):
+        if not _before(first[k - 1], second[k - 1], first[k], second[k]):
+            strict = False
+            break
+    if strict:
+        return np.arange(m)
+    top = 1
+    for k in range(m):
+        top = max(top, second[k] + 1)
+    key = np.empty(m, dtype=np.int64)
+    for k in range(m):
+        key[k] = first[k] * top + second[k]
+    return np.argsort(key, kind="mergesort")
+
+
+@numba.njit(cache=True)
+def _match(new, old_first, old_second):
+    """For each row of ``new`` (m, 2), strictly increasing, the first row of
+    the old table (old_first, old_second) with the same pair, or -1: a merge
+    walk over the old rows in sorted order."""
+    order = _sorted_rows(old_first, old_second)
+    source = np.full(new.shape[0], -1, dtype=np.int64)
+    a, no = 0, order.shape[0]
+    for k in range(new.shape[0]):
+        while a < no and _before(old_first[order[a]], old_second[order[a]], new[k, 0], new[k, 1]):
+            a += 1
+        if a < no and old_first[order[a]] == new[k, 0] and old_second[order[a]] == new[k, 1]:
+            source[k] = order[a]
+    return source
+
+
+@numba.njit(cache=True)
+def build_pairs(position, radius, skin, bond_i, bond_j, intact, old_i, old_j, capacity):
+    """The Verlet list of particle pairs in one pass: every pair p < q with
+    surface gap |x_q - x_p| - r_p - r_q <= skin [m] that no intact bond joins,
+    in lexicographic order, and for each the row of the old list
+    (old_i, old_j) holding the same pair (-1 for a new pair), whose history
+    the caller carries over.
+
+    position (n, 3), radius (n,) float64; bond_i, bond_j (nb,) int64 and
+    intact (nb,) bool: the bonds whose intact pairs are left out (empty
+    arrays: none); old_i, old_j (no,) int64, in any order (duplicates: the
+    first row counts); capacity: the initial size of the pair buffer, grown
+    here when full.
+
+    Returns (pairs (m, 2) int64, source (m,) int64, capacity used).
+    """
+    n = position.shape[0]
+    out = np.empty((max(capacity, 16), 2), dtype=np.int64)
+    count = 0
+    if n >= 2:
+        order, start, cell_of, dims, origin, cell = _counting_grid(position, radius, skin)
+        # intact bonds as lists of the higher index per lower index (CSR)
+        head = np.zeros(n + 1, dtype=np.int64)
+        for b in range(bond_i.shape[0]):
+            if intact[b]:
+                head[min(bond_i[b], bond_j[b]) + 1] += 1
+        for p in range(n):
+            head[p + 1] += head[p]
+        partner = np.empty(head[n], dtype=np.int64)
+        fill = head[:-1].copy()
+        for b in range(bond_i.shape[0]):
+            if intact[b]:
+                lo = min(bond_i[b], bond_j[b])
+                partner[fill[lo]] = max(bond_i[b], bond_j[b])
+                fill[lo] += 1
+        mark = np.full(n, -1, dtype=np.int64)  # mark[q] == p: p and q are bonded
+        for p in range(n):
+            for s in range(head[p], head[p + 1]):
+                mark[partner[s]] = p
+            first = count
+            x0 = max(cell_of[0, p] - 1, 0)
+            x1 = min(cell_of[0, p] + 1, dims[0] - 1)
+            for dz in range(-1, 2):
+                z = cell_of[2, p] + dz
+                if z < 0 or z >= dims[2]:
+                    continue
+                for dy in range(-1, 2):
+                    y = cell_of[1, p] + dy
+                    if y < 0 or y >= dims[1]:
+                        continue
+                    # cells x0..x1 of this row are consecutive: one slice of order
+                    row = dims[0] * (y + dims[1] * z)
+                    for s in range(start[row + x0], start[row + x1 + 1]):
+                        q = order[s]
+                        if q <= p or mark[q] == p:
+                            continue
+                        d2 = 0.0
+                        for d in range(3):
+                            e = position[q, d] - position[p, d]
+                            d2 += e * e
+                        reach = radius[p] + radius[q] + skin
+                        # clearly out of reach (a margin far above round-off):
+                        # no square root; else the exact test
+                        if d2 > reach * reach * (1.0 + 1e-9):
+                            continue
+                        if np.sqrt(d2) - radius[p] - radius[q] <= skin:
+                            if count == out.shape[0]:
+                                grown = np.empty((2 * count + 16, 2), dtype=np.int64)
+                                grown[:count] = out[:count]
+                                out = grown
+                            out[count, 0] = p
+                            out[count, 1] = q
+                            count += 1
+            # this particle's partners in increasing order (insertion sort:
+            # a handful of them)
+            for k in range(first + 1, count):
+                q = out[k, 1]
+                m = k - 1
+                while m >= first and out[m, 1] > q:
+                    out[m + 1, 1] = out[m, 1]
+                    m -= 1
+                out[m + 1, 1] = q
+    pairs = out[:count].copy()
+    return pairs, _match(pairs, old_i, old_j), out.shape[0]
+
+
+@numba.njit(cache=True)
+def build_wall_pairs(position, radius, point, normal, skin, old_wall, old_particle):
+    """The Verlet list of particle-wall pairs: (wall, particle), wall-major,
+    whose gap (x_p - point_w) . normal_w - r_p is below ``skin`` [m], and for
+    each the row of the old list (old_wall, old_particle) with the same pair
+    or -1 (as :func:`build_pairs`)."""
+    n, nw = position.shape[0], point.shape[0]
+    near = np.empty((nw, n), dtype=np.bool_)
+    count = 0
+    for w in range(nw):
+        for p in range(n):
+            h = 0.0
+            for d in range(3):
+                h += (position[p, d] - point[w, d]) * normal[w, d]
+            near[w, p] = h - radius[p] < skin
+            if near[w, p]:
+                count += 1
+    out = np.empty((count, 2), dtype=np.int64)
+    count = 0
+    for w in range(nw):
+        for p in range(n):
+            if near[w, p]:
+                out[count, 0] = w
+                out[count, 1] = p
+                count += 1
+    return out, _match(out, old_wall, old_particle)
+
+
+@numba.njit(cache=True)
+def unlisted(first, second, add_first, add_second):
+    """Which pairs (add_first[k], add_second[k]) are neither in the list
+    (first, second) nor repeats of an earlier k: (k,) bool."""
+    keep = np.ones(add_first.shape[0], dtype=np.bool_)
+    for k in range(add_first.shape[0]):
+        a, b = add_first[k], add_second[k]
+        for t in range(k):
+            if keep[t] and add_first[t] == a and add_second[t] == b:
+                keep[k] = False
+                break
+        if keep[k]:
+            for r in range(first.shape[0]):
+                if first[r] == a and second[r] == b:
+                    keep[k] = False
+                    break
+    return keep
+
+
+@numba.njit(cache=True)
+def same(a, b):
+    """Whether arrays a and b (of one ndim) have the same shape and values
+    (a cheaper np.array_equal for the per-step checks)."""
+    if a.shape != b.shape:
+        return False
+    fa, fb = a.ravel(), b.ravel()
+    for k in range(fa.shape[0]):
+        if fa[k] != fb[k]:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def displacement_spread(position, reference):
+    """max_p |d_p - c| [m], d_p = position - reference (n, 3), c the centre of
+    the bounding box of the d_p: how far the packing moved apart from a
+    common translation (0 for none; 0 for no rows)."""
+    n = position.shape[0]
+    if n == 0:
+        return 0.0
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for p in range(n):
         for d in range(3):
             e = position[p, d] - reference[p, d]
+            lo[d] = min(lo[d], e)
+            hi[d] = max(hi[d], e)
+    c = 0.5 * (lo + hi)
+    worst = 0.0
+    for p in range(n):
+        d2 = 0.0
+        for d in range(3):
+            e = position[p, d] - reference[p, d] - c[d]
             d2 += e * e
         worst = max(worst, d2)
     return np.sqrt(worst)
 
 
-def verlet_pairs(position, radius, skin, capacity):
-    """Pairs (p, q), p < q, with surface gap < skin, sorted; and the capacity
-    used. The scan fills a preallocated buffer; when the buffer is too small it
-    is grown and the scan redone, so callers never see an overflow."""
-    position = np.ascontiguousarray(position, dtype=np.float64)
-    if len(radius) < 2:
-        return np.empty((0, 2), dtype=np.int64), capacity
-    span = float(np.max(np.ptp(position, axis=0)))
-    cell = max(2.0 * radius.max() + skin, span / len(radius) ** (1 / 3), 1e-300)
-    while True:
-        out = np.empty((capacity, 2), dtype=np.int64)
-        count = _scan_gap_pairs(position, radius, skin, cell, out)
-        if count <= capacity:
-            break
-        capacity = int(1.5 * count) + 16
-    out = out[:count]
-    return out[np.lexsort((out[:, 1], out[:, 0]))], capacity
+@numba.njit(cache=True)
+def wall_approach(position, reference, point, point_reference, normal):
+    """The largest decrease of a particle-wall gap [m] since the reference
+    state: max over walls w and particles p of (dpoint_w - d_p) . normal_w,
+    d_p = position - reference, dpoint_w = point - point_reference (-inf
+    when there is no pair)."""
+    worst = -np.inf
+    for w in range(point.shape[0]):
+        s = 0.0
+        for d in range(3):
+            s += (point[w, d] - point_reference[w, d]) * normal[w, d]
+        for p in range(position.shape[0]):
+            h = 0.0
+            for d in range(3):
+                h += (position[p, d] - reference[p, d]) * normal[w, d]
+            worst = max(worst, s - h)
+    return worst

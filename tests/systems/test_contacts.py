@@ -587,6 +587,11 @@ def test_tangential_history_survives_neighbour_list_rebuilds(make, table):
     runs = {}
     for skin in (1e-6, 1.0):  # the driven body moves 1e-6 m in 25 steps
         scene = make(skin)
+        if skin < 1.0:
+            # the bodies move together (a common translation, or along the
+            # wall's plane), which rebuilds nothing: check=False rebuilds
+            # every step, so the history must survive hundreds of rebuilds
+            forced_rebuilds(scene, skin)
         springs, counts, results = [], [], []
         for _ in range(chunks):
             results = scene.run(steps=per, dt=dt)
@@ -613,8 +618,16 @@ def test_tangential_history_survives_neighbour_list_rebuilds(make, table):
                                        atol=1e-13 * (np.abs(ref).max() + 1e-300))
 
 
+def forced_rebuilds(scene, skin):
+    """The scene's NeighbourSearch replaced by one that rebuilds every step."""
+    at = [k for k, s in enumerate(scene.pipeline) if isinstance(s, NeighbourSearch)]
+    assert len(at) == 1
+    scene.pipeline[at[0]] = NeighbourSearch(skin, check=False)
+
+
 def test_sheared_pair_is_carried_along_by_its_spring():
     scene = sheared_pair(1e-6)
+    forced_rebuilds(scene, 1e-6)
     scene.run(steps=2000, dt=2e-5)  # 0.04 s: the tangential transient has died
     p, c = scene.particles, scene.contacts
     load = -1e-3 * U - 0.3e-3 * T

@@ -4,9 +4,11 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from viscobond.components import Bonds, Particles
-from viscobond.engine import Scene, System
+from viscobond.components import Bonds, Particles, Walls
+from viscobond.engine import Scene, System, default_pipeline
 from viscobond.systems import Leapfrog, NeighbourSearch
+from viscobond.systems.contact_laws import HertzMindlin
+from viscobond.systems.kernels.neighbour_search import build_pairs
 
 
 class Consumer(System):
@@ -112,3 +114,236 @@ def test_search_without_a_reader_is_dropped():
     plan = scene.plan(show=False)
     assert "skipped: nothing later in the pipeline reads its output" in str(plan)
     assert [s.name for s in plan.active] == ["Leapfrog"]
+
+
+# -- incremental upkeep: broken bonds, common motion, walls, history -------------
+
+
+class Checker(System):
+    """Checks the Verlet guarantees each step against brute force: every
+    touching unbonded pair and every particle touching a wall is listed, no
+    intact bonded pair is, and no pair is listed twice."""
+
+    requires = ("particles",)
+    reads = ("contacts.i", "contacts.j", "particles.position", "particles.radius",
+             "bonds.i", "bonds.j", "bonds.intact", "walls.point", "walls.normal",
+             "wall_contacts.wall", "wall_contacts.particle")
+
+    def __init__(self):
+        super().__init__()
+        self.steps = 0
+
+    def run(self, view):
+        p, b, w = view.particles, view.bonds, view.walls
+        rows = list(zip(view.contacts.i.tolist(), view.contacts.j.tolist()))
+        listed = set(rows)
+        assert len(listed) == len(rows)
+        intact = set(zip(np.minimum(b.i, b.j)[b.intact].tolist(),
+                         np.maximum(b.i, b.j)[b.intact].tolist()))
+        touching = brute_force(p.position, p.radius, 0.0)
+        assert touching - intact <= listed
+        assert not listed & intact
+        gap = np.einsum("wpk,wk->wp", p.position[None] - w.point[:, None], w.normal) - p.radius
+        on_wall = set(zip(*(a.tolist() for a in np.nonzero(gap < 0))))
+        assert on_wall <= set(zip(view.wall_contacts.wall.tolist(),
+                                  view.wall_contacts.particle.tolist()))
+        self.steps += 1
+
+
+def bonded_scene(seed, n, skin, walls=True):
+    scene = scene_of(seed, n, skin, bonded=True)
+    if walls:
+        w = Walls()
+        w.add(point=[[0, 0, -1e-3], [0, 9e-3, 0]], normal=[[0, 0, 1], [0, -1, 0]])
+        scene.add(w)
+    return scene
+
+
+def test_broken_bond_pair_is_listed_the_next_step_and_pushes():
+    """Two overlapping bonded spheres shearing: the bond breaks in shear; the
+    very next step the pair is in the list, appended without a rebuild, and
+    its contact force pushes the spheres apart."""
+    r = 1e-3
+    p = Particles()
+    p.add(position=[[0, 0, 0], [2 * r - 2e-5, 0, 0]], radius=r, density=2500.0,
+          velocity=[[0, 0, 0], [0, 0.05, 0]])
+    bonds = Bonds.from_pairs(p, [(1, 0)], radius_ratio=0.5, young=1e8, poisson=0.3,
+                             tau_max=1e3, length="centre")
+    scene = Scene(p, bonds)
+    scene.pipeline = default_pipeline(scene, contact=HertzMindlin(1e8, 0.3), skin=1e-4)
+    for step in range(20):
+        scene.run(steps=1, dt=1e-7)
+        c = scene.contacts
+        if not scene.bonds.intact[0]:
+            break
+        assert len(c) == 0  # bonded: no contact
+    else:
+        raise AssertionError("the bond did not break")
+    assert len(c) == 0  # it broke after the search of this step
+    scene.run(steps=1, dt=1e-7)
+    assert (c.i.tolist(), c.j.tolist()) == ([0], [1])
+    assert c.overlap[0] > 0
+    assert c.force[0] @ [1, 0, 0] < 0  # on sphere 0, away from sphere 1
+    assert np.linalg.norm(scene.particles.force[1]) > 0
+    assert c.build["pair_count"] == 1 and c.build["appended"] == 1
+
+
+def test_breaking_bonds_are_appended_without_rebuilds():
+    scene = bonded_scene(4, 80, 2e-4, walls=False)
+    scene.pipeline = [NeighbourSearch(2e-4), Consumer()]
+    scene.pipeline[1].bonded = set()
+    scene.run(steps=1, dt=1.0)
+    b, c = scene.bonds, scene.contacts
+    assert len(b) > 10
+    before = set(zip(c.i.tolist(), c.j.tolist()))
+    gone = [3, 7, 8]
+    b.intact[gone] = False  # as BondBreakage does, in place
+    scene.run(steps=1, dt=1.0)
+    pairs = {(min(b.i[k], b.j[k]), max(b.i[k], b.j[k])) for k in gone}
+    got = set(zip(c.i.tolist(), c.j.tolist()))
+    assert got == before | pairs
+    assert c.build["pair_count"] == 1 and c.build["appended"] == 3
+    np.testing.assert_array_equal(c.spring[-3:], 0.0)
+    # a bond intact again must leave the list: a full rebuild
+    b.intact[7] = True
+    scene.run(steps=1, dt=1.0)
+    got = set(zip(c.i.tolist(), c.j.tolist()))
+    p = scene.particles
+    assert got == brute_force(p.position, p.radius, 2e-4) - {
+        (min(i, j), max(i, j)) for i, j, k in zip(b.i, b.j, b.intact) if k}
+    assert c.build["pair_count"] == 2
+    assert np.all(np.diff(c.i * len(p) + c.j) > 0)  # a build is sorted
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), skin=st.floats(5e-5, 5e-4))
+def test_rigid_translation_rebuilds_no_pairs_and_equals_a_fresh_build(seed, skin):
+    scene = bonded_scene(seed, 100, skin, walls=False)
+    scene.particles.velocity = [3.0, -2.0, 1.5]  # m/s: 3.9 mm in 50 steps
+    scene.pipeline = [NeighbourSearch(skin), Consumer(), Leapfrog()]
+    scene.pipeline[1].bonded = bonded_pairs(scene)
+    p, start = scene.particles, scene.particles.position.copy()
+    scene.run(steps=50, dt=2e-5)
+    c = scene.contacts
+    assert np.min(np.linalg.norm(p.position - start, axis=1)) > 4 * skin
+    assert c.build["pair_count"] == 1 and c.build["count"] == 1
+    assert scene.pipeline[1].misses == 0
+    b = scene.bonds
+    fresh, _, _ = build_pairs(p.position, p.radius, skin, b.i, b.j, b.intact,
+                              np.empty(0, np.int64), np.empty(0, np.int64), 16)
+    np.testing.assert_array_equal(np.stack([c.i, c.j], 1), fresh)
+    assert (set(zip(c.i.tolist(), c.j.tolist()))
+            == brute_force(p.position, p.radius, skin) - scene.pipeline[1].bonded)
+    # relative motion of more than the skin: a rebuild
+    p.position[0] += 2 * skin
+    scene.run(steps=1, dt=1e-5)
+    assert c.build["pair_count"] == 2
+
+
+def test_walls_follow_motion_towards_them_only():
+    """The wall list is rebuilt, on its own, when particles approach a wall
+    by more than the skin; motion along the wall, or of the wall within its
+    plane, or away from it, rebuilds nothing."""
+    skin = 1e-4
+    scene = bonded_scene(1, 60, skin)
+    scene.pipeline = [NeighbourSearch(skin), Checker()]
+    scene.run(steps=1, dt=1.0)
+    p, w, c = scene.particles, scene.walls, scene.contacts
+    # along both walls, away from wall 1, away from wall 0; the walls slide
+    for shift in ([5e-4, 0, 0], [0, -3e-4, 0], [0, 0, 3e-4]):
+        p.position = p.position + shift
+        w.point = w.point + [[7e-3, -5e-3, 0], [1e-3, 0, 4e-3]]  # within their planes
+        scene.run(steps=1, dt=1.0)
+    assert c.build["wall_count"] == 1 and c.build["pair_count"] == 1
+    p.position = p.position + [0, 0, -3e-4 - 0.9 * skin]  # net 0.9 skin towards wall 0
+    scene.run(steps=1, dt=1.0)
+    assert c.build["wall_count"] == 1
+    p.position = p.position + [0, 0, -0.2 * skin]  # net 1.1 skin
+    scene.run(steps=1, dt=1.0)
+    assert c.build["wall_count"] == 2 and c.build["pair_count"] == 1
+    w.point = w.point + [[0, 0, 0], [0, -1.1 * skin, 0]]  # wall 1 moves towards them
+    scene.run(steps=1, dt=1.0)
+    assert c.build["wall_count"] == 3 and c.build["pair_count"] == 1
+    w.normal = [[0, 0.1, 1], [0, -1, 0]]  # a wall turned
+    scene.run(steps=1, dt=1.0)
+    assert c.build["wall_count"] == 4 and c.build["pair_count"] == 1
+    assert scene.pipeline[1].steps == 8
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 70), skin=st.floats(2e-5, 6e-4),
+       steps=st.integers(5, 25))
+def test_lists_are_supersets_of_the_touching_pairs_under_random_motion(seed, n, skin, steps):
+    """Random common translations (many skins), random relative jitter
+    (sometimes beyond half the skin), random breaks (and a restored bond),
+    walls moving: every touching pair is listed at every step, no intact
+    bonded pair ever is (Checker)."""
+    rng = np.random.default_rng(seed)
+    scene = bonded_scene(seed, n, skin)
+    scene.pipeline = [NeighbourSearch(skin), Checker()]
+    p, b, w = scene.particles, scene.bonds, scene.walls
+    for _ in range(steps):
+        scene.run(steps=1, dt=1.0)
+        p.position = (p.position + rng.normal(0, 3 * skin, 3)
+                      + rng.normal(0, rng.choice([0.05, 0.3]) * skin, (n, 3)))
+        if len(b) and rng.random() < 0.5:
+            b.intact[rng.integers(0, len(b), rng.integers(1, 4))] = False
+        if len(b) and rng.random() < 0.05:
+            b.intact[rng.integers(0, len(b))] = True
+        w.point = w.point + rng.normal(0, skin, (2, 3))
+    scene.run(steps=1, dt=1.0)
+    assert scene.pipeline[1].steps == steps + 1
+
+
+def test_history_is_carried_across_rebuilds():
+    """Every column but i, j follows its pair across a pair rebuild and a
+    wall rebuild (also from a list with an appended row out of order); new
+    pairs start with no spring."""
+    skin = 1e-4
+    p = Particles()
+    r = 1e-3
+    p.add(position=[[0, 0, 0.99e-3], [1.99e-3, 0, 0.99e-3], [4e-3, 4e-3, 4e-3],
+                    [4e-3, 6.02e-3, 4e-3], [6e-3, 0, 5e-3], [8.05e-3, 0, 5e-3],
+                    [-6e-3, 0, 4e-3]],
+          radius=r, density=2500.0)
+    bonds = Bonds.from_pairs(p, [(3, 2)], radius_ratio=0.5, young=1e8, poisson=0.3)
+    w = Walls()
+    w.add(point=[0, 0, 0], normal=[0, 0, 1])
+    scene = Scene(p, bonds, walls=w)
+    scene.pipeline = [NeighbourSearch(skin), Checker()]
+    scene.run(steps=1, dt=1.0)
+    c, wc = scene.contacts, scene.wall_contacts
+    assert list(zip(c.i.tolist(), c.j.tolist())) == [(0, 1), (4, 5)]
+    assert list(zip(wc.wall.tolist(), wc.particle.tolist())) == [(0, 0), (0, 1)]
+    scene.bonds.intact[0] = False
+    scene.run(steps=1, dt=1.0)
+    assert list(zip(c.i.tolist(), c.j.tolist())) == [(0, 1), (4, 5), (2, 3)]  # appended
+    spring = {(0, 1): [1.0, 2.0, 3.0], (4, 5): [4.0, 5.0, 6.0], (2, 3): [-7.0, 8.0, -9.0]}
+    for k, pair in enumerate(zip(c.i.tolist(), c.j.tolist())):
+        c.spring[k] = spring[pair]
+        c.overlap[k] = 0.1 * k
+        c.force[k] = [k, -k, 2 * k]
+    wc.spring[:] = [[0.5, 0, 0], [0, 0.25, 0]]
+    # 4 moves off 5 (that pair goes), 6 joins 0 and the wall: a pair and a
+    # wall rebuild
+    p.position[4] += [-0.5 * skin, 0, 0]
+    p.position[5] += [0.6 * skin, 0, 0]
+    p.position[6] = [-2.0e-3 - 0.5 * skin, 0, 0.99e-3]
+    scene.run(steps=1, dt=1.0)
+    assert c.build["pair_count"] == 2 and c.build["wall_count"] == 2
+    assert list(zip(c.i.tolist(), c.j.tolist())) == [(0, 1), (0, 6), (2, 3)]
+    np.testing.assert_array_equal(c.spring, [spring[(0, 1)], [0, 0, 0], spring[(2, 3)]])
+    np.testing.assert_array_equal(c.overlap[[0, 2]], [0.0, 0.2])
+    np.testing.assert_array_equal(c.force[[0, 2]], [[0, 0, 0], [2, -2, 4]])
+    assert np.isnan(c.overlap[1])  # no value until a ContactForce writes one
+    assert list(zip(wc.wall.tolist(), wc.particle.tolist())) == [(0, 0), (0, 1), (0, 6)]
+    np.testing.assert_array_equal(wc.spring, [[0.5, 0, 0], [0, 0.25, 0], [0, 0, 0]])
+
+
+def test_check_false_rebuilds_every_run():
+    scene = bonded_scene(2, 40, 1e-4)
+    scene.pipeline = [NeighbourSearch(1e-4, check=False), Checker()]
+    assert repr(scene.pipeline[0]) == ("NeighbourSearch(skin=0.0001, include_bonded=False, "
+                                       "check=False)")
+    scene.run(steps=5, dt=1.0)
+    assert scene.contacts.build["pair_count"] == 5 and scene.contacts.build["wall_count"] == 5
