@@ -3,16 +3,14 @@
 from __future__ import annotations
 
 import math
-import sys
-from time import perf_counter
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from viscobond.engine import checkpoint as _checkpoint
-from viscobond.engine.guard import Guard, likely_cause
+from viscobond.engine.guard import Guard
 from viscobond.engine.pipeline import Plan, check
-from viscobond.engine.system import Clock, NonFiniteError, View
+from viscobond.engine.scheduler import Scheduler
+from viscobond.engine.system import Clock
 from viscobond.engine.table import Table
 
 
@@ -53,6 +51,8 @@ class Scene:
         self._unstable = None  # (key, unstable_step result) of the refusal check
         #: seconds per running system of the last ``run(..., profile=True)``
         self.timings: dict[str, float] = {}
+        #: compiled calls and the steps they and Python ran in the last run
+        self.run_counts: dict[str, int] = {}
 
     def add(self, table: Table) -> Table:
         """Add (or replace) a component table, keyed by its ``name``."""
@@ -105,12 +105,12 @@ class Scene:
             dt: float | str | None = None, progress: bool | None = None, *,
             safety: float = 0.5, insist: bool = False, profile: bool = False,
             guard: Guard | int | None = Guard(), checkpoint=None,
-            checkpoint_every: int | None = None):
+            checkpoint_every: int | None = None, compiled: bool = True):
         """Advance the scene by ``steps`` steps, or until its time reaches
         ``until``, with time step ``dt``.
 
         Returns the Dataset of the pipeline's Recorder (a list of them if it
-        has several, None if none). The loop, exactly::
+        has several, None if none). The loop, exactly (:mod:`engine.scheduler`)::
 
             plan = check(pipeline)                    # errors before any step
             # plan.active: the systems that run, consecutive ones that fuse (e.g.
@@ -131,6 +131,15 @@ class Scene:
             if checkpoint: guard.check(state)
             for system in plan.active: system.stop(scene)   # also on errors
             if checkpoint: save(checkpoint)
+
+        ``compiled=True`` (the default) runs the steps between the events that
+        need Python (a Python system firing, a guard check, a checkpoint) in
+        one compiled call over the systems' step kernels
+        (:meth:`engine.System.step_kernel`, :mod:`engine.stretch`): the same
+        calls in the same order, so the same bits; ``compiled=False`` runs
+        every step from Python (the reference path). ``scene.run_counts``
+        then says how the run went: compiled calls (``stretches``), the steps
+        they ran and the steps run from Python.
 
         (s0, t0) is the clock's origin, the state where the present dt began
         (:class:`engine.system.Clock`): a run continuing with the dt of the
@@ -219,104 +228,12 @@ class Scene:
             steps = int(math.ceil((until - self.time) / dt * (1 - 1e-12)))
         if isinstance(steps, bool) or not (isinstance(steps, (int, np.integer)) and steps >= 0):
             raise ValueError(f"Scene.run: steps must be an integer >= 0, got {steps!r}")
-        active = plan.active
         clock = self.clock
         if clock.dt != dt:
             clock.origin_step, clock.origin_time = clock.step, clock.time
         clock.dt = dt
-        tables = list(self.tables.values())
-
-        def bind():
-            """Views and accumulator arrays of the tables as they are now."""
-            return ([View(s, self.tables, clock) for s in active],
-                    [t._data[c.name] for t in tables for c in t.schema if c.accumulator],
-                    [t.version for t in tables])
-
-        views, accumulators, versions = bind()
-        triggers = [s.trigger for s in active]
-        advancing = [s.advances_time for s in active]
-        restructuring = [bool(s.restructures) for s in active]
-        s0, origin, t0 = clock.step, clock.origin_step, clock.origin_time
-        bar = tqdm(total=steps, disable=(not sys.stderr.isatty() or steps < 10_000)
-                   if progress is None else not progress, unit="step", leave=False)
-        chunk = max(1, steps // 200)
-
-        def advance(k):
-            step = s0 + k
-            clock.step, clock.time, clock.last_dt = step, t0 + (step - origin) * dt, dt
-
-        particles = self.tables.get("particles")
-        started_at = None if particles is None else particles.position.copy()  # a diagnosis
-        every = guard.every if guard is not None else 0
-        saves = checkpoint_every or 0
-        if guard is not None:
-            columns = guard.columns(active, self.tables)
-            strained = "bonds" in self.tables and any(
-                ref.startswith("bonds.force_") for s in active for ref in s.writes)
-            since = [f"no check since the run started at step {clock.step}"]
-
-            def inspect():
-                guard.check(self.tables, columns, strained, clock, since[0])
-                since[0] = f"the check at step {clock.step} passed"
-        else:
-            def inspect():
-                pass
-
-        spent = [0.0] * (len(active) + 1)
-        started = []
-        try:
-            for s in active:
-                s.start(self, plan)
-                started.append(s)
-            for k in range(1, steps + 1):
-                if profile:
-                    tick = perf_counter()
-                for a in accumulators:
-                    a.fill(0.0)
-                if profile:
-                    spent[0] += perf_counter() - tick
-                moved = False
-                for n, s in enumerate(active):
-                    if triggers[n](clock.step, clock.time, dt):
-                        if profile:
-                            tick = perf_counter()
-                        s.run(views[n])
-                        if profile:
-                            spent[n + 1] += perf_counter() - tick
-                        if restructuring[n] and [t.version for t in tables] != versions:
-                            views, accumulators, versions = bind()
-                    if advancing[n]:
-                        advance(k)
-                        moved = True
-                if not moved:
-                    advance(k)
-                if every and clock.step % every == 0:
-                    inspect()
-                if saves and clock.step % saves == 0 and k < steps:
-                    if not (every and clock.step % every == 0):
-                        inspect()
-                    self.save(checkpoint)
-                if k % chunk == 0:
-                    bar.update(chunk)
-            if checkpoint is not None and not (every and clock.step % every == 0):
-                inspect()  # the state of the final checkpoint
-        except NonFiniteError as err:
-            for s in started:
-                s.stop(self)
-            started = []
-            err.dataset = self._results(active)
-            err.args = (f"{err}; likely cause: "
-                        f"{likely_cause(self, dt, started_at, err.table, err.row)}", *err.args[1:])
-            raise
-        finally:
-            for s in started:
-                s.stop(self)
-            bar.close()
-            if profile:
-                self.timings = dict(zip(["accumulators", *map(repr, active)], spent))
-        if checkpoint is not None:
-            self.save(checkpoint)
-        return self._results(active)
+        return Scheduler(self, plan, dt, guard, checkpoint, checkpoint_every, profile, progress,
+                         compiled).run(steps)
 
     def _refuse_unstable(self, dt):
         """Raise ValueError if the bonds make ``dt`` certainly unstable."""

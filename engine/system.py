@@ -104,7 +104,38 @@ class System:
         """Called once after the last step of each ``Scene.run``, also on errors."""
 
     def run(self, view) -> None:
-        raise NotImplementedError
+        """Advance the system's work by one step. The default runs the
+        compiled step of :meth:`step_kernel`; a system without one overrides
+        this."""
+        compiled = self.step_kernel(view)
+        if compiled is None:
+            raise NotImplementedError(f"{self.name}: neither run() nor step_kernel()")
+        kernel, args = compiled
+        status = kernel(view.step, view.time, view.dt, view.last_dt, *args)
+        if status >= 0:
+            self.kernel_failed(view, status)
+
+    def step_kernel(self, view):
+        """The system's compiled step, or None (the default: :meth:`run` only).
+
+        Returns ``(kernel, args)``: ``kernel`` a numba ``njit`` function (a
+        module-level one, ``cache=True``) called as ``kernel(step, time, dt,
+        last_dt, *args)`` that does exactly what one :meth:`run` does and
+        returns -1, or a status >= 0 that :meth:`kernel_failed` turns into the
+        error :meth:`run` would raise; ``args`` the arrays and numbers it
+        works on, taken from ``view`` (valid while no table changes size).
+        ``step``, ``time`` are the clock's when the system runs, ``dt`` the
+        step and ``last_dt`` the size of the step that led to the current
+        state. The engine composes the kernels of the running systems into
+        one compiled loop over many steps (:mod:`engine.stretch`) between the
+        events that need Python; a system with a trigger other than
+        ``always`` runs from Python on the steps it fires."""
+        return None
+
+    def kernel_failed(self, view, status) -> None:
+        """Raise the error of a compiled step that returned ``status`` >= 0
+        (default: particle ``status`` went non-finite)."""
+        raise view.non_finite("particles", int(status))
 
     def __repr__(self):
         return f"{self.name}()"

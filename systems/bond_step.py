@@ -8,9 +8,9 @@ import numpy as np
 from viscobond.engine.system import System
 from viscobond.systems.bond_laws.maxwell import Maxwell
 from viscobond.systems.kernels.bond_kinematics import bond_lengths
-from viscobond.systems.kernels.bond_laws.maxwell import COEFFICIENTS, maxwell_coefficient_table
-from viscobond.systems.kernels.bond_step import (CHUNK, ROWS, STRIDE, colour_blocks, maxwell_step,
-                                      maxwell_step_parallel, morton_codes)
+from viscobond.systems.kernels.bond_laws.maxwell import COEFFICIENTS
+from viscobond.systems.kernels.bond_step import (CHUNK, ROWS, STRIDE, colour_blocks, maxwell_pass,
+                                                 morton_codes)
 
 #: bonds per block of the parallel pass
 BLOCK = 256
@@ -119,7 +119,9 @@ class BondStep(System):
                         np.zeros(n, dtype=np.bool_))
         others = [s for s in plan.active if s is not self] if plan is not None else []
         varying = any(w in {f"bonds.{c}" for c in MATERIAL} for s in others for w in s.writes)
-        self._coefficients = [np.empty((n, len(COEFFICIENTS))), None, varying]
+        # the coefficients, the span they were made for (NaN: none yet), whether
+        # another system changes their columns
+        self._coefficients = [np.empty((n, len(COEFFICIENTS))), np.full(1, np.nan), varying]
         self._scratch = _scratch(_workers(self._threads(n)))
 
     def _threads(self, n_bonds):
@@ -143,36 +145,29 @@ class BondStep(System):
         p, b = scene.tables["particles"], scene.tables["bonds"]
         bond_lengths(p.position, p.radius, b.i, b.j, b.radius, b.intact, b.length)
 
-    def run(self, view):
+    def step_kernel(self, view):
         p, b = view.particles, view.bonds
         visit, block, order, start, status, broke = self._blocks
         law = self.law
         breakage = self.breakage is not None
         coefficients, at, varying = self._coefficients
-        if at != view.last_dt or varying:
-            maxwell_coefficient_table(b.radius, b.young, b.poisson, b.viscosity, b.length_init,
-                                      view.last_dt, law._mode, law.relax_moments, coefficients)
-            self._coefficients[1] = view.last_dt
         threads = self._threads(len(b.i))
-        kernel = maxwell_step_parallel if threads > 1 else maxwell_step
         workers = _workers(threads)
         if len(self._scratch[1]) != workers:  # numba.set_num_threads changed since start
             self._scratch = _scratch(workers)
-        kernel(p.position, p.velocity, p.angular_velocity, p.force, p.torque, b.i, b.j,
-               b.radius, coefficients, b.sigma_max if breakage else b.radius,
-               b.tau_max if breakage else b.radius, b.intact, broke, b.normal, b.force_normal,
-               b.force_tangential, b.moment_normal, b.moment_tangential, view.last_dt, breakage,
-               visit, block, order, start, status, *self._scratch)
-        if breakage and status[:, 1].any():
-            now = np.flatnonzero(broke)
-            b.intact[now] = False
-            b.broken_time[now] = view.time
-            broke[now] = False
-        bad = status[:, 0]
-        if bad.max() >= 0:
-            first = int(bad[bad >= 0].min())
-            raise view.non_finite("bonds", first, f"particles {b.i[first]}-{b.j[first]}, "
-                                  f"{law!r}")
+        return maxwell_pass, (
+            threads > 1, p.position, p.velocity, p.angular_velocity, p.force, p.torque, b.i, b.j,
+            b.radius, b.young, b.poisson, b.viscosity, b.length_init, law._mode,
+            law.relax_moments, coefficients, at, varying, b.sigma_max if breakage else b.radius,
+            b.tau_max if breakage else b.radius, b.intact, b.intact if breakage else broke, broke,
+            b.broken_time if breakage else coefficients[:, 0], b.normal, b.force_normal,
+            b.force_tangential, b.moment_normal, b.moment_tangential, breakage, visit, block,
+            order, start, status, *self._scratch)
+
+    def kernel_failed(self, view, status):
+        b = view.bonds
+        raise view.non_finite("bonds", int(status), f"particles {b.i[status]}-{b.j[status]}, "
+                              f"{self.law!r}")
 
     def __repr__(self):
         return " + ".join(repr(s) for s in self.members)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from viscobond.engine.pipeline import number
 from viscobond.engine.system import System
-from viscobond.systems.kernels.damping import local_damping
+from viscobond.systems.kernels.damping import damping_step
 
 
 class LocalDamping(System):
@@ -30,10 +30,10 @@ class LocalDamping(System):
         if not 0 <= self.coefficient < 1:
             raise ValueError(f"LocalDamping.coefficient: must be in [0, 1), got {coefficient!r}")
 
-    def run(self, view):
+    def step_kernel(self, view):
         p = view.particles
-        local_damping(p.force, p.torque, p.velocity, p.angular_velocity, p.mass, p.inertia,
-                      self.coefficient, view.dt)
+        return damping_step, (p.force, p.torque, p.velocity, p.angular_velocity, p.mass,
+                              p.inertia, self.coefficient)
 
     def __repr__(self):
         return f"LocalDamping({self.coefficient})"

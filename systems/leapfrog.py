@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from viscobond.engine.system import System
-from viscobond.systems.kernels.leapfrog import first_non_finite, kick_drift, kick_drift_parallel
+from viscobond.systems.kernels.leapfrog import leapfrog_step
 
 #: fewer particles than this step serially (no thread start-up)
 PARALLEL_MIN = 4096
@@ -25,13 +25,13 @@ class Leapfrog(System):
     writes = ("particles.position", "particles.velocity", "particles.angular_velocity")
     advances_time = True
 
-    def run(self, view):
+    def step_kernel(self, view):
         p = view.particles
-        step = kick_drift_parallel if len(p.mass) >= PARALLEL_MIN else kick_drift
-        bad = step(p.position, p.velocity, p.angular_velocity, p.force, p.torque, p.mass,
-                         p.inertia, p.fixed_translation, p.fixed_rotation,
-                         0.5 * (view.last_dt + view.dt), view.dt)
-        if bad:
-            bad = first_non_finite(p.position, p.angular_velocity)
-            raise view.non_finite("particles", bad, f"position {p.position[bad].tolist()}, "
-                                  f"angular velocity {p.angular_velocity[bad].tolist()}")
+        return leapfrog_step, (len(p.mass) >= PARALLEL_MIN, p.position, p.velocity,
+                               p.angular_velocity, p.force, p.torque, p.mass, p.inertia,
+                               p.fixed_translation, p.fixed_rotation)
+
+    def kernel_failed(self, view, status):
+        p = view.particles
+        raise view.non_finite("particles", int(status), f"position {p.position[status].tolist()}, "
+                              f"angular velocity {p.angular_velocity[status].tolist()}")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from viscobond.engine.system import System
-from viscobond.systems.kernels.leapfrog import add_weight
+from viscobond.systems.kernels.leapfrog import gravity_step, point_load_step
 
 
 def _vector(name, value):
@@ -33,8 +33,8 @@ class Gravity(System):
         super().__init__(trigger)
         self.g = _vector("Gravity.g", g)
 
-    def run(self, view):
-        add_weight(view.particles.force, view.particles.mass, self.g)
+    def step_kernel(self, view):
+        return gravity_step, (view.particles.force, view.particles.mass, self.g)
 
     def __repr__(self):
         return f"Gravity(g={tuple(self.g.tolist())})"
@@ -70,10 +70,10 @@ class PointLoad(System):
                              f"outside 0..{n - 1}")
         return reason
 
-    def run(self, view):
-        # np.add.at: a particle listed twice gets the load twice
-        np.add.at(view.particles.force, self.particles, self.force)
-        np.add.at(view.particles.torque, self.particles, self.torque)
+    def step_kernel(self, view):
+        # a particle listed twice gets the load twice
+        return point_load_step, (view.particles.force, view.particles.torque, self.particles,
+                                 self.force, self.torque)
 
     def __repr__(self):
         return (f"PointLoad({self.particles.tolist()}, force={tuple(self.force.tolist())}, "

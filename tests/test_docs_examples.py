@@ -108,7 +108,21 @@ def check_sweep(out, tmp_path):
     assert max(errors["exponential", 20], errors["exponential", 40]) < 1e-12
 
 
-CHECKS = {"chain": check_chain, "compression": check_compression, "impact": check_impact,
+def check_drag(out, tmp_path):
+    """One compiled call for the whole run, the reference path's bits, and
+    the drag's closed-form velocity to leapfrog's lag (the drag acts on the
+    half-step velocity, an O(dt / tau) = 1e-4 relative lag here; measured
+    7.5e-6)."""
+    stretches, compiled, python = numbers(
+        r"compiled calls {}, steps compiled {}, steps from Python {}", out)
+    assert (stretches, compiled, python) == (1, 20_000, 0)
+    assert "same bits as the reference path: True" in out
+    v, exact = numbers(r"velocity {} m/s, closed form {} m/s", out)
+    assert exact < 0 and abs(v / exact - 1) < 1e-4
+
+
+CHECKS = {"chain": check_chain, "drag": check_drag, "compression": check_compression,
+          "impact": check_impact,
           "compare_laws": check_compare_laws, "sweep": check_sweep}
 
 

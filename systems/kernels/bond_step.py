@@ -10,7 +10,7 @@ from viscobond.systems.kernels.bond_breakage import breaks
 from viscobond.systems.kernels.bond_force import loads
 from viscobond.systems.kernels.bond_kinematics import motion
 from viscobond.systems.kernels.bond_laws.common import finite
-from viscobond.systems.kernels.bond_laws.maxwell import maxwell_apply
+from viscobond.systems.kernels.bond_laws.maxwell import maxwell_apply, maxwell_coefficient_table
 from viscobond.systems.kernels.vector import matrix, renamed, rotated, split, sub
 
 #: most colours a colouring may use (one bit each of an int64 mask)
@@ -283,3 +283,51 @@ def morton_codes(points, lo, cell):
 maxwell_step = numba.njit(cache=True, error_model="numpy")(_maxwell_step)
 maxwell_step_parallel = numba.njit(cache=True, error_model="numpy", parallel=True)(
     renamed(_maxwell_step, "maxwell_step_parallel"))
+
+
+@numba.njit(cache=True)
+def maxwell_pass(step, time, dt, last_dt, parallel, position, velocity, angular_velocity, force,
+                 torque, i, j, radius, young, poisson, viscosity, length_init, mode,
+                 relax_moments, coefficients, at, varying, sigma_max, tau_max, intact,
+                 intact_out, broke, broken_time, normal, force_normal, force_tangential,
+                 moment_normal, moment_tangential, breakage, visit, block, order, colour_start,
+                 status, scratch, ids):
+    """BondStep's compiled step (engine.system.System.step_kernel): the
+    Maxwell coefficients refreshed when the span ``last_dt`` differs from
+    ``at[0]`` (the span they were made for; NaN: never) or every step if
+    ``varying``; the fused pass over ``last_dt``; the bonds that broke
+    flagged (``intact`` False, ``broken_time`` = ``time``). Returns the first
+    bond gone non-finite, or -1. Arguments as :func:`_maxwell_step` and
+    systems.kernels.bond_laws.maxwell.maxwell_coefficient_table; ``intact_out``
+    is ``intact`` where breakage writes it, and with ``broken_time`` any
+    writable array of its type otherwise (never written then)."""
+    if at[0] != last_dt or varying:
+        maxwell_coefficient_table(radius, young, poisson, viscosity, length_init, last_dt, mode,
+                                  relax_moments, coefficients)
+        at[0] = last_dt
+    if parallel:
+        maxwell_step_parallel(position, velocity, angular_velocity, force, torque, i, j, radius,
+                              coefficients, sigma_max, tau_max, intact, broke, normal,
+                              force_normal, force_tangential, moment_normal, moment_tangential,
+                              last_dt, breakage, visit, block, order, colour_start, status,
+                              scratch, ids)
+    else:
+        maxwell_step(position, velocity, angular_velocity, force, torque, i, j, radius,
+                     coefficients, sigma_max, tau_max, intact, broke, normal, force_normal,
+                     force_tangential, moment_normal, moment_tangential, last_dt, breakage,
+                     visit, block, order, colour_start, status, scratch, ids)
+    if breakage:
+        broken = 0
+        for k in range(status.shape[0]):
+            broken += status[k, 1]
+        if broken:
+            for b in range(broke.shape[0]):
+                if broke[b]:
+                    intact_out[b] = False
+                    broken_time[b] = time
+                    broke[b] = False
+    first = -1
+    for k in range(status.shape[0]):
+        if status[k, 0] >= 0 and (first < 0 or status[k, 0] < first):
+            first = status[k, 0]
+    return first

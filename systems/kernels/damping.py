@@ -21,3 +21,11 @@ def local_damping(force, torque, velocity, angular_velocity, mass, inertia, coef
             m = torque[p, d]
             torque[p, d] = m * (1.0 - coefficient * np.sign(
                 m * (angular_velocity[p, d] + 0.5 * dt * m / inertia[p])))
+
+
+@numba.njit(cache=True)
+def damping_step(step, time, dt, last_dt, force, torque, velocity, angular_velocity, mass,
+                 inertia, coefficient):
+    """LocalDamping's compiled step: :func:`local_damping`. Returns -1."""
+    local_damping(force, torque, velocity, angular_velocity, mass, inertia, coefficient, dt)
+    return -1

@@ -61,3 +61,42 @@ def add_weight(force, mass, g):
     for p in range(force.shape[0]):
         for d in range(3):
             force[p, d] += mass[p] * g[d]
+
+
+@numba.njit(cache=True)
+def leapfrog_step(step, time, dt, last_dt, parallel, position, velocity, angular_velocity,
+                  force, torque, mass, inertia, fixed_translation, fixed_rotation):
+    """Leapfrog's compiled step (engine.system.System.step_kernel): the kick
+    spans (last_dt + dt) / 2. Returns the first particle gone non-finite, or
+    -1."""
+    kick = 0.5 * (last_dt + dt)
+    if parallel:
+        bad = kick_drift_parallel(position, velocity, angular_velocity, force, torque, mass,
+                                  inertia, fixed_translation, fixed_rotation, kick, dt)
+    else:
+        bad = kick_drift(position, velocity, angular_velocity, force, torque, mass, inertia,
+                         fixed_translation, fixed_rotation, kick, dt)
+    if bad:
+        return first_non_finite(position, angular_velocity)
+    return -1
+
+
+@numba.njit(cache=True)
+def gravity_step(step, time, dt, last_dt, force, mass, g):
+    """Gravity's compiled step: :func:`add_weight`. Returns -1."""
+    add_weight(force, mass, g)
+    return -1
+
+
+@numba.njit(cache=True)
+def point_load_step(step, time, dt, last_dt, force, torque, particles, load, moment):
+    """PointLoad's compiled step: force[p] += load, torque[p] += moment for
+    each listed particle p in order (a particle listed twice gets it twice,
+    as numpy's add.at). Returns -1."""
+    for q in range(particles.shape[0]):
+        p = particles[q]
+        for d in range(3):
+            force[p, d] += load[d]
+        for d in range(3):
+            torque[p, d] += moment[d]
+    return -1
