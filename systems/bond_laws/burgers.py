@@ -4,9 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from viscobond.engine.pipeline import flag
 from viscobond.systems.bond_laws.base import (KINEMATICS, MATERIAL, STATE, BondLaw,
                                               explicit_relaxation, relaxation_mode)
 from viscobond.systems.kernels.bond_laws.burgers import burgers
+
+#: The Kelvin arm's deformations (the state beyond STATE), and its rotations
+#: with ``relax_moments``.
+KELVIN = ("bonds.kelvin_normal", "bonds.kelvin_tangential")
+KELVIN_MOMENTS = ("bonds.kelvin_twist", "bonds.kelvin_bend")
+#: (0, 3) stand-ins for the Kelvin rotations the kernel does not read
+_NO_ROTATION = np.zeros((0, 3))
 
 
 class Burgers(BondLaw):
@@ -35,8 +43,36 @@ class Burgers(BondLaw):
     bond frame T and re-projected before the update, like Maxwell's F. So
     tau_n = eta / E, tau_t = eta / G as for Maxwell, and the Kelvin arm
     retards with eta_K / E_K (normal) and eta_K / G_K (tangential).
-    The moments are Maxwell's default (elastic, incremental): relaxing them
-    would need Kelvin-arm rotation states, which the Bonds table lacks.
+
+    Moments. By default Maxwell's (elastic, incremental: M_n <- T M_n -
+    k_t J / L_init dphi_n, M_t <- T M_t - k_n I / L_init dphi_t).
+    ``relax_moments=True``: each moment is carried by its own Burgers
+    element, the bending moment M_t by the normal direction's moduli and
+    viscosities (E, eta, E_K, eta_K) on the second moment I, the torsional
+    moment M_n by the tangential ones (G, eta, G_K, eta_K) on J = 2 I::
+
+        bending:  K_M = E I / L_init,  K_K = E_K I / L_init,
+                  C_M = eta I / L_init,  C_K = eta_K I / L_init
+        torsion:  K_M = G J / L_init,  K_K = G_K J / L_init,
+                  C_M = eta J / L_init,  C_K = eta_K J / L_init
+
+    with the Kelvin arm's rotation theta_K (``kelvin_bend``,
+    ``kelvin_twist``, radians, vectors off n and along n, turned with T like
+    x_K) as state, and the element's moment m = -M (the moment on particle i
+    restores, as Maxwell's does) driven by the relative rotation rate
+    w = dphi / dt of the step::
+
+        d theta_K / dt = (m - K_K theta_K) / C_K
+        d m / dt       = K_M (w - d theta_K / dt) - (K_M / C_M) m
+
+    The rates K_M / C_M, K_K / C_K, K_M / C_K are those of F_n (bending) and
+    F_t (torsion): the same step matrices, so the moments relax and creep
+    with the same times as the forces (Maxwell's ``relax_moments``: M_t with
+    tau_n, M_n with tau_t, and the Kelvin arm's retardations likewise). The
+    creep of a bond under a constant bending moment M_0 is
+    phi(t) = M_0 (1 / K_M + t / C_M + (1 - e^{-t K_K / C_K}) / K_K), the
+    relaxation of a held bend the two exponentials below with these
+    constants.
 
     Closed forms (from rest, per direction; Findley, Lai and Onaran 1976,
     ch. 5, with E1 = K_M, eta1 = C_M, E2 = K_K, eta2 = C_K)::
@@ -62,8 +98,9 @@ class Burgers(BondLaw):
 
     Limits. ``kelvin_young = inf`` or ``kelvin_viscosity = inf``: the Kelvin
     arm is rigid (an infinitely stiff spring, or a spring locked by a rigid
-    dashpot), x_K is carried unchanged and F follows :class:`Maxwell` to the
-    bit in both modes (``relax_moments=False``). ``viscosity = inf``: the
+    dashpot), x_K (and theta_K) is carried unchanged and F and M follow
+    :class:`Maxwell` with the same ``relax_moments`` to the bit in both
+    modes. ``viscosity = inf``: the
     standard linear solid (spring K_M in series with the Kelvin arm). All of
     them inf: Maxwell's elastic limit. Nearly rigid Kelvin arms (E_K or
     eta_K large but finite) approach Maxwell continuously through the
@@ -76,64 +113,81 @@ class Burgers(BondLaw):
     for bonds; this is the reference implementation.
 
     >>> Burgers(relaxation="exponential")
-    Burgers(relaxation='exponential')
+    Burgers(relaxation='exponential', relax_moments=False)
+    >>> Burgers(relax_moments=True).state[-2:]
+    ('bonds.kelvin_twist', 'bonds.kelvin_bend')
     """
 
     reads = (*MATERIAL, "bonds.viscosity", "bonds.kelvin_young", "bonds.kelvin_viscosity",
              *KINEMATICS)
-    state = (*STATE, "bonds.kelvin_normal", "bonds.kelvin_tangential")
-    options = ("relaxation",)
+    state = (*STATE, *KELVIN)
+    options = ("relaxation", "relax_moments")
+    #: the default (also for a Burgers pickled before the option existed)
+    relax_moments = False
 
-    def __init__(self, relaxation: str = "explicit"):
+    def __init__(self, relaxation: str = "explicit", relax_moments: bool = False):
         self._mode = relaxation_mode("Burgers", relaxation)
         self.relaxation = relaxation
+        self.relax_moments = flag("Burgers.relax_moments", relax_moments)
+        if self.relax_moments:  # else the Kelvin rotations take no memory
+            self.state = (*STATE, *KELVIN, *KELVIN_MOMENTS)
 
     def timestep_limits(self, bonds):
         """Explicit relaxation: the fast rate r2 of the element (normal: E,
         eta, E_K, eta_K; tangential: the shear moduli), an estimate; only
-        forward Euler's own dt r2 < 2 is known to be unstable."""
+        forward Euler's own dt r2 < 2 is known to be unstable. With
+        ``relax_moments`` the bending moment relaxes at the normal rate where
+        an end rotates freely (the torsional moment's tangential rate counts
+        already: where any end is free)."""
         if self.relaxation != "explicit":
             return ()
         E, G = self.moduli(bonds)
         shear = 1 / (2 * (1 + bonds.poisson))
         rn = fast_rate(E, bonds.viscosity, bonds.kelvin_young, bonds.kelvin_viscosity)
         rt = fast_rate(G, bonds.viscosity, bonds.kelvin_young * shear, bonds.kelvin_viscosity)
-        return (explicit_relaxation(bonds, rn, rt, known=False),)
+        return (explicit_relaxation(bonds, rn, rt, self.relax_moments, known=False),)
 
     def update(self, view) -> int:
         b = view.bonds
+        if self.relax_moments:
+            twist, bend = b.kelvin_twist, b.kelvin_bend
+        else:
+            twist = bend = _NO_ROTATION
         return burgers(b.radius, b.young, b.poisson, b.viscosity, b.kelvin_young,
                        b.kelvin_viscosity, b.length_init, b.intact, b.normal, b.frame_rotation,
                        b.increment_normal, b.increment_tangential, b.increment_twist,
                        b.increment_bend, b.force_normal, b.force_tangential, b.moment_normal,
-                       b.moment_tangential, b.kelvin_normal, b.kelvin_tangential, view.last_dt,
-                       self._mode)
+                       b.moment_tangential, b.kelvin_normal, b.kelvin_tangential, twist, bend,
+                       view.last_dt, self._mode, self.relax_moments)
 
     def check(self, bonds):
         """A Kelvin arm with an infinitely stiff spring cannot be deformed
         (its force would be infinite), and the Kelvin arm's rates
         kelvin_young / kelvin_viscosity and young / kelvin_viscosity must be
         finite numbers."""
-        rigid = np.isinf(bonds.kelvin_young)
-        for name in ("kelvin_normal", "kelvin_tangential"):
-            value = getattr(bonds, name)
+        # peek: a lazy column not yet used reads as its default, and is not allocated here
+        read = (lambda name: bonds.peek(name)) if hasattr(bonds, "peek") else (
+            lambda name: getattr(bonds, name))
+        rigid = np.isinf(read("kelvin_young"))
+        names = [c.split(".")[1] for c in self.state if c in (*KELVIN, *KELVIN_MOMENTS)]
+        for name in names:
+            value = read(name)
             bad = np.flatnonzero(rigid & np.any(value != 0, axis=1))
             if bad.size:
                 raise ValueError(f"Burgers: bonds.{name} must be zero where bonds.kelvin_young "
                                  f"is inf (a rigid Kelvin spring does not deform); bond "
                                  f"{bad[0]} has {value[bad[0]].tolist()}")
-        eta = bonds.kelvin_viscosity
+        eta = read("kelvin_viscosity")
         live = ~rigid & np.isfinite(eta)
         for name in ("kelvin_young", "young"):
             with np.errstate(over="ignore", invalid="ignore"):
-                rate = getattr(bonds, name) / eta
+                rate = read(name) / eta
             bad = np.flatnonzero(live & ~np.isfinite(rate))
             if bad.size:
                 b = bad[0]
                 raise ValueError(f"Burgers: bonds.kelvin_viscosity = {eta[b]} on bond {b} makes "
                                  f"the rate {name} / kelvin_viscosity overflow "
-                                 f"({getattr(bonds, name)[b]} / {eta[b]})")
-
+                                 f"({read(name)[b]} / {eta[b]})")
 
 def fast_rate(E, eta, EK, etaK):
     """Fast relaxation rate r2 [1/s] of the Burgers element (Maxwell's

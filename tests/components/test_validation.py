@@ -284,6 +284,26 @@ def test_values_changed_in_place_are_refused_before_a_run():
         refused_before_step_0(scene, TableError, *words, insist=True)
 
 
+def test_burgers_kelvin_rotations_are_checked_before_a_run():
+    """Burgers(relax_moments=True) carries the Kelvin arm's rotations: a
+    non-finite one, or one where the Kelvin spring is rigid (kelvin_young
+    inf: it cannot deform), is refused before step 0 naming the column and
+    the bond; without relax_moments the law does not read them."""
+    scene = chain(kelvin_young=2e8, kelvin_viscosity=1e3)
+    scene.pipeline = default_pipeline(scene, law=Burgers("exponential", relax_moments=True),
+                                      breakage=False)
+    scene.bonds.kelvin_bend = np.zeros((3, 3))
+    scene.bonds.kelvin_bend[1] = [0.0, np.nan, 0.0]
+    refused_before_step_0(scene, TableError, "Bonds.kelvin_bend", "row 1", "nan", insist=True)
+    scene = chain()  # a rigid Kelvin spring
+    scene.pipeline = default_pipeline(scene, law=Burgers(relax_moments=True), breakage=False)
+    scene.bonds.kelvin_twist = [[0, 0, 0], [0, 0, 0], [1e-4, 0, 0]]
+    refused_before_step_0(scene, ValueError, "Burgers: bonds.kelvin_twist", "bond 2")
+    scene.pipeline = default_pipeline(scene, law=Burgers(), breakage=False)
+    scene.run(steps=2, dt=1e-8)
+    assert scene.step == 2 and scene.bonds.kelvin_twist[2, 0] == 1e-4  # not used: kept
+
+
 def test_tables_no_running_system_uses_are_not_checked():
     """Only what the run uses must be valid: the bonds of a scene whose
     pipeline has no bond system may hold anything."""
@@ -356,6 +376,8 @@ def test_bad_option_values_raise_value_error(make, words):
 @pytest.mark.parametrize("make, words", [
     (lambda: Maxwell(relax_moments="no"), ["Maxwell.relax_moments", "True or False", "'no'"]),
     (lambda: Maxwell(relax_moments=0.5), ["Maxwell.relax_moments", "0.5"]),
+    (lambda: Burgers(relax_moments="no"), ["Burgers.relax_moments", "True or False", "'no'"]),
+    (lambda: Burgers("exponential", relax_moments=1), ["Burgers.relax_moments", "1"]),
     (lambda: BondBreakage(consider_breakage="off"), ["BondBreakage.consider_breakage"]),
     (lambda: NeighbourSearch(skin=1e-4, include_bonded=1), ["NeighbourSearch.include_bonded"]),
     (lambda: NeighbourSearch(skin=True), ["NeighbourSearch.skin", "a number"]),
@@ -387,6 +409,7 @@ def test_options_of_the_wrong_type_raise_type_error(make, words):
     lambda: Maxwell(relaxaton="exponential"),
     lambda: Maxwell(relax_moment=True),
     lambda: Burgers(relaxtion="explicit"),
+    lambda: Burgers(relax_moment=True),
     lambda: Elastic(relaxation="explicit"),
     lambda: KelvinVoigt(viscosity=1.0),
     lambda: BondBreakage(consider_breakge=False),

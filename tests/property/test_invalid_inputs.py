@@ -328,6 +328,8 @@ OPTIONS = [
      ["Burgers.relaxation", "Explicit"]),
     ("a law flag that is no bool", lambda: Maxwell(relax_moments="False"), TypeError,
      ["Maxwell.relax_moments", "'False'"]),
+    ("a Burgers flag that is no bool", lambda: Burgers(relax_moments="False"), TypeError,
+     ["Burgers.relax_moments", "'False'"]),
     ("a misspelt system keyword", lambda: BondBreakage(consider_breakge=False), TypeError,
      ["consider_breakge"]),
     ("a system flag that is no bool", lambda: BondBreakage(consider_breakage="False"),

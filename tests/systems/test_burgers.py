@@ -24,6 +24,14 @@ integrates, so its ramp and step-hold answers are these closed forms to round-of
 at any dt; the explicit update is first order and is held to 1e-3 at a resolved dt
 (dt r_2 = 5e-4, r_2 the fast rate), its long runs sampled every 10th step.
 
+The moments with ``relax_moments=True`` follow the same closed forms with the
+bending constants k_M = E I / L_init, k_K = E_K I / L_init, c_M = eta I / L_init,
+c_K = eta_K I / L_init (and torsion's with G, G_K and J = 2 I), for the
+element's moment m = -M (the moment on particle i restores) driven by the
+relative rotation of the spheres (w_i - w_j) dt, and the Kelvin arm's rotation
+theta_K for x_K: a held bend relaxes with R(t), a constant moment creeps with
+the compliance 1 / k_M + t / c_M + (1 - e^{-beta t}) / k_K.
+
 Step bookkeeping, prescribed motion and the two geometries are those of
 test_maxwell_analytic.py, whose drivers (Pair, Schedule, RigidSpin) are used here.
 """
@@ -31,6 +39,7 @@ test_maxwell_analytic.py, whose drivers (Pair, Schedule, RigidSpin) are used her
 import importlib.util
 import math
 import pathlib
+import pickle
 from decimal import Decimal, localcontext
 
 import numpy as np
@@ -41,11 +50,12 @@ from scipy.linalg import expm
 
 import reference as ref
 from viscobond.components import Bonds, Particles
-from viscobond.engine import Scene, every
+from viscobond.engine import Scene, critical_timestep, default_pipeline, every
 from viscobond.systems import BondForce, BondKinematics, Leapfrog, Recorder
 from viscobond.systems.bond_laws import Burgers, Maxwell
 from viscobond.systems.kernels.bond_laws.burgers import burgers, step_matrix
 from viscobond.systems.kernels.bond_laws.maxwell import EXPLICIT, EXPONENTIAL
+from viscobond.testing import blows_up
 
 
 def _sibling(name):
@@ -70,6 +80,8 @@ KELVIN_ETA = 4.0e5              # Pa s: E_K / eta_K = 1000 /s, E / eta_K = 500 /
 # (dt, steps, tolerance, recorded every n-th step)
 RUNS = {"explicit": (2.5e-7, 20000, 1e-3, 10), "exponential": (2.0e-5, 250, 1e-12, 1)}
 STATE = (*mx.STATE, "kelvin_normal", "kelvin_tangential")
+#: with relax_moments: the Kelvin arm's rotations too
+STATE_M = (*STATE, "kelvin_twist", "kelvin_bend")
 EPS = np.finfo(float).eps
 rel = mx.rel
 
@@ -78,9 +90,11 @@ class Arms:
     """One direction of a pair's Burgers bond: constants and closed forms."""
 
     def __init__(self, pair, direction, viscosity=ETA, kelvin_young=KELVIN_YOUNG,
-                 kelvin_viscosity=KELVIN_ETA):
+                 kelvin_viscosity=KELVIN_ETA, section=None):
+        """``direction`` "normal" (E, E_K) or "shear" (G, G_K); ``section`` the
+        area A (default: the forces), or I (bending) or J (torsion)."""
         shear = 1.0 if direction == "normal" else pair.G / YOUNG
-        scale = pair.A / pair.L
+        scale = (pair.A if section is None else section) / pair.L
         k_M, k_K = YOUNG * shear * scale, kelvin_young * shear * scale
         c_M, c_K = viscosity * scale, kelvin_viscosity * scale
         self.k_M, self.k_K, self.c_M, self.c_K = k_M, k_K, c_M, c_K
@@ -134,6 +148,18 @@ class Arms:
         return np.array([np.linalg.matrix_power(one, k) for k in range(steps + 1)])
 
 
+#: the moments' elements: (Arms direction, section attribute of Pair, moment column, Kelvin
+#: rotation column, unit vector attribute of the rotation)
+MOMENTS = {"bend": ("normal", "I", "moment_tangential", "kelvin_bend", "t2"),
+           "twist": ("shear", "J", "moment_normal", "kelvin_twist", "n")}
+
+
+def moment_arms(pair, which, **kwargs):
+    """The Arms of the bending ("bend") or torsional ("twist") element."""
+    direction, section = MOMENTS[which][:2]
+    return Arms(pair, direction, section=getattr(pair, section), **kwargs)
+
+
 def burgers_scene(pair, viscosity=ETA, kelvin_young=KELVIN_YOUNG, kelvin_viscosity=KELVIN_ETA,
                   **kwargs):
     scene = pair.scene(viscosity=viscosity, **kwargs)
@@ -148,8 +174,10 @@ def along(ds, name, direction):
 
 
 def run(scene, law, driver, dt, steps, stride=1):
-    """Steps 0..steps, recorded every stride-th (the Recorder is most of a step's cost)."""
-    scene.pipeline = [BondKinematics(), BondForce(law), Recorder(every(stride), *STATE, "normal"),
+    """Steps 0..steps, recorded every stride-th (the Recorder is most of a step's cost):
+    the law's state and the normal."""
+    state = [c.split(".")[1] for c in law.state]
+    scene.pipeline = [BondKinematics(), BondForce(law), Recorder(every(stride), *state, "normal"),
                       driver]
     return scene.run(steps=steps + 1, dt=dt)
 
@@ -178,14 +206,22 @@ def test_axial_ramp_from_rest(pair, relaxation):
     # the Kelvin arm took a real share (so x_K is tested), and the force is no Maxwell one
     assert x[-1] * arms.k_K > 0.2 * F[-1]
     assert rel(F, pair.k_a * v * ETA / YOUNG * -np.expm1(-t * YOUNG / ETA)) > 0.1
-    # along the bond's normal (which the positions' rounding turns from pair.n by
-    # up to 1e-12 over 20000 steps)
+    # along the bond's normal, which the positions' rounding turns from pair.n:
+    # each drift rounds j's coordinates by eps/2 |x|, so the normal turns by at most
+    # turn = sqrt(3) steps eps/2 max|x| / d, plus its own rounding (3.7e-12 over
+    # 20000 steps; 1.3e-12 seen). The tangential increments are then at most
+    # turn |v dt|, and the response to them is at most turn times that of the
+    # normal ramp: the shear springs are the normal ones times s = G / E, the
+    # dashpots the same, so the shear responses are the normal ones at time s t
+    # (F) or at time s t over s (x_K), both ramps rising and their kernels >= 0.
     n = ds.normal.values[:, 0]
     scale_F, scale_x = np.abs(F).max(), np.abs(x).max()
+    turn = (math.sqrt(3) * steps * EPS / 2 * (np.abs(pair.x).max() + v * t[-1]) / pair.d
+            + 4 * EPS)
     assert np.abs(ds.force_normal.values[:, 0] - F[:, None] * n).max() <= 1e-12 * scale_F
     assert np.abs(ds.kelvin_normal.values[:, 0] - x[:, None] * n).max() <= 1e-12 * scale_x
-    assert np.abs(ds.force_tangential.values).max() <= 1e-12 * scale_F
-    assert np.abs(ds.kelvin_tangential.values).max() <= 1e-12 * scale_x
+    assert np.abs(ds.force_tangential.values).max() <= turn * scale_F
+    assert np.abs(ds.kelvin_tangential.values).max() <= turn * YOUNG / pair.G * scale_x
     assert not np.any(ds.moment_normal.values) and not np.any(ds.moment_tangential.values)
 
 
@@ -266,16 +302,108 @@ def test_creep_under_constant_force(pair, relaxation):
     assert np.max(np.abs(maxwell / P - 1)) > 0.1
 
 
+# -- 2b. the moments with relax_moments: relaxation and creep ------------------------
+@pytest.mark.parametrize("which", ["bend", "twist"])
+@pytest.mark.parametrize("relaxation", ["explicit", "exponential"])
+def test_held_rotation_relaxes_the_moment(pair, relaxation, which):
+    """relax_moments: the spheres turned against each other by theta0 over the
+    first step (opposite spins w_i = -w_j about t2, or about n: the bond's
+    midpoint and frame stay put, nothing else deforms), then held. The
+    element's moment m = -M follows the step response of R(t) with the
+    bending constants (E I, E_K I, eta I, eta_K I over L_init) or the
+    torsional ones (G J, G_K J, eta J, eta_K J), and theta_K rises and
+    relaxes with it. Exponential: to round-off at a coarse dt, pointwise;
+    explicit: within 1e-3 at dt r_2 = 5e-4. No force appears; without
+    relax_moments the same motion holds the moment at -k theta0."""
+    dt, steps, tol, stride = RUNS[relaxation]
+    _, _, moment, kelvin, axis = MOMENTS[which]
+    other = "moment_normal" if which == "bend" else "moment_tangential"
+    u = getattr(pair, axis)
+    theta0 = 2e-3
+    arms = moment_arms(pair, which)
+    w = theta0 / (2 * dt) * u  # w_i - w_j = 2 w: theta0 over the step
+    motion = lambda: mx.step_then_hold(np.zeros((2, 3)), np.array([w, -w]))
+    ds = run(burgers_scene(pair), Burgers(relaxation, relax_moments=True), motion(), dt, steps,
+             stride)
+    t = ds.time.values
+    m, th = -along(ds, moment, u), along(ds, kelvin, u)
+    assert m[0] == 0.0 and th[0] == 0.0
+    want_m, want_th = arms.step(theta0, dt, t[1:])
+    errs = (rel(m[1:], want_m), rel(th[1:], want_th))
+    if relaxation == "exponential":  # pointwise, not only against the largest value
+        errs += (np.max(np.abs(m[1:] / want_m - 1)), np.max(np.abs(th[1:] / want_th - 1)))
+    print(f"Burgers held {which} {relaxation}: m, theta_K errors "
+          + ", ".join(f"{e:.2e}" for e in errs))
+    assert max(errs) <= tol
+    assert m[-1] < 0.2 * m[1]  # it really relaxed
+    assert th.max() * arms.k_K > 0.1 * m[1] and th.argmax() not in (1, len(th) - 1)  # rose, fell
+    for vec, part in ((moment, m), (kelvin, th)):  # each vector stays on its direction
+        assert np.all(np.linalg.norm(ds[vec].values[1:, 0], axis=1) <= (1 + 1e-12) * part[1:])
+    for name in ("force_normal", "force_tangential", "kelvin_normal", "kelvin_tangential"):
+        assert not np.any(ds[name].values), name
+    assert np.abs(ds[other].values).max() <= 1e-12 * m.max()
+    if relaxation == "exponential":  # control: the default keeps the moment elastic
+        held = run(burgers_scene(pair), Burgers(relaxation), motion(), dt, steps)
+        assert rel(-along(held, moment, u)[1:], arms.k_M * theta0) <= 1e-12
+
+
+@pytest.mark.parametrize("which", ["bend", "twist"])
+@pytest.mark.parametrize("relaxation", ["explicit", "exponential"])
+def test_creep_under_constant_moment(pair, relaxation, which):
+    """Creep by rotation control, as test_creep_under_constant_force: the bond
+    pre-loaded with the moment M = -m0 u (the spring's instantaneous
+    response, theta_K = 0), then the spheres turned against each other
+    along the closed-form creep curve phi(t) - m0 / k_M = m0 t / c_M +
+    m0 / k_K (1 - e^{-beta t}) (the chord of each step): the moment stays
+    m0 and the Kelvin arm's rotation follows m0 / k_K (1 - e^{-beta t}),
+    within 1e-3 at a resolved dt for both updates, bending (E, E_K on I) and
+    torsion (G, G_K on J). Control: a rigid Kelvin arm (Maxwell) under the
+    same motion gets a moment far from m0."""
+    dt, steps, stride = 1.0e-6, 5000, 10
+    _, _, moment, kelvin, axis = MOMENTS[which]
+    u = getattr(pair, axis)
+    arms = moment_arms(pair, which)
+    m0 = 1e-3 * arms.k_M  # an elastic rotation of 1e-3 rad
+    t = np.arange(steps + 2) * dt
+    _, creep = arms.creep(m0, t)
+    chord = m0 * dt / arms.c_M + np.diff(creep)
+    rest = np.zeros((2, 3))
+
+    def motion(k):
+        w = chord[k] / (2 * dt) * u
+        return rest, np.array([w, -w])
+
+    results = {}
+    for kelvin_young in (KELVIN_YOUNG, np.inf):
+        scene = burgers_scene(pair, kelvin_young=kelvin_young)
+        setattr(scene.bonds, moment, [-m0 * u])
+        results[kelvin_young] = run(scene, Burgers(relaxation, relax_moments=True),
+                                    mx.Schedule(motion), dt, steps, stride)
+    ds = results[KELVIN_YOUNG]
+    m, th = -along(ds, moment, u), along(ds, kelvin, u)
+    err_m = np.max(np.abs(m / m0 - 1))
+    err_th = np.max(np.abs(th - creep[:steps + 1:stride])) / (m0 / arms.k_K)
+    print(f"Burgers {which} creep {relaxation}: m / m0 - 1 {err_m:.2e}, theta_K {err_th:.2e}")
+    assert err_m <= 1e-3 and err_th <= 1e-3
+    # the Kelvin arm crept most of the way (5 retardation times bending, 1.9 torsion)
+    assert th[-1] > 0.99 * creep[steps] and creep[steps] > 0.8 * m0 / arms.k_K
+    maxwell = -along(results[np.inf], moment, u)
+    assert np.max(np.abs(maxwell / m0 - 1)) > 0.1
+
+
 # -- 3. Maxwell limit --------------------------------------------------------------
 MAXWELL_CASES = {"E_K inf": (np.inf, KELVIN_ETA), "E_K, eta_K inf": (np.inf, np.inf),
                  "eta_K inf": (KELVIN_YOUNG, np.inf)}
 
 
+@pytest.mark.parametrize("relax_moments", [False, True], ids=["elastic-moments",
+                                                           "relax-moments"])
 @pytest.mark.parametrize("relaxation", ["explicit", "exponential"])
-def test_rigid_kelvin_arm_is_maxwell(pair, relaxation):
+def test_rigid_kelvin_arm_is_maxwell(pair, relaxation, relax_moments):
     """A general prescribed motion (stretch, shear, bending, torsion, spin: the
-    frame turns) on a Burgers bond with a rigid Kelvin arm gives Maxwell's
-    states bit for bit; the Kelvin deformation stays zero (or, pre-set where
+    frame turns) on a Burgers bond with a rigid Kelvin arm gives the states of
+    Maxwell with the same ``relax_moments`` bit for bit; the Kelvin deformation
+    (and, relaxing the moments, its rotations) stays zero (or, pre-set where
     the arm is a spring locked by eta_K = inf, keeps its magnitude, turned with
     the frame along n and off it). Continuity: a nearly rigid Kelvin arm
     (finite, through the general formula: eta_K = 1e25 eta_K, and, exponential
@@ -290,9 +418,13 @@ def test_rigid_kelvin_arm_is_maxwell(pair, relaxation):
         return scene, Leapfrog()
 
     scene, driver = motion()
-    want = run(scene, Maxwell(relaxation), driver, dt, steps)
+    want = run(scene, Maxwell(relaxation, relax_moments=relax_moments), driver, dt, steps)
     scale = {name: np.abs(want[name].values).max() for name in mx.STATE}
     assert min(scale.values()) > 0
+    # the moments really differ between the two Maxwell variants
+    other = run(motion()[0], Maxwell(relaxation, relax_moments=not relax_moments), Leapfrog(),
+                dt, steps)
+    assert rel(other.moment_tangential.values, want.moment_tangential.values) > 1e-3
     cases = dict(MAXWELL_CASES)
     cases["eta_K 1e25"] = (KELVIN_YOUNG, 1e25 * KELVIN_ETA)
     if relaxation == "exponential":
@@ -303,7 +435,10 @@ def test_rigid_kelvin_arm_is_maxwell(pair, relaxation):
         if preset:
             scene.bonds.kelvin_normal = [2e-7 * pair.n]
             scene.bonds.kelvin_tangential = [1e-7 * pair.t2]
-        got = run(scene, Burgers(relaxation), driver, dt, steps)
+            if relax_moments:
+                scene.bonds.kelvin_twist = [3e-4 * pair.n]
+                scene.bonds.kelvin_bend = [-2e-4 * pair.t1]
+        got = run(scene, Burgers(relaxation, relax_moments=relax_moments), driver, dt, steps)
         errs = {name: rel(got[name].values, want[name].values) for name in mx.STATE}
         print(f"Burgers {case} vs Maxwell {relaxation}: "
               + ", ".join(f"{k} {v:.1e}" for k, v in errs.items()))
@@ -312,30 +447,41 @@ def test_rigid_kelvin_arm_is_maxwell(pair, relaxation):
                 assert np.array_equal(got[name].values, want[name].values), (case, name)
         else:
             assert max(errs.values()) <= 1e-13, case
-        xn, xt = got.kelvin_normal.values[:, 0], got.kelvin_tangential.values[:, 0]
-        if preset:
-            n = got.normal.values[:, 0]
-            assert np.abs(np.linalg.norm(xn, axis=1) / 2e-7 - 1).max() <= 1e-12
-            assert np.abs(np.linalg.norm(xt, axis=1) / 1e-7 - 1).max() <= 1e-12
-            assert np.abs(np.einsum("ki,ki->k", xn, n) / 2e-7 - 1).max() <= 1e-12
-            assert np.abs(np.einsum("ki,ki->k", xt, n)).max() <= 1e-12 * 1e-7
-        elif case in MAXWELL_CASES:
-            assert not np.any(xn) and not np.any(xt)
+        pairs = [("kelvin_normal", "kelvin_tangential", 2e-7, 1e-7)]
+        if relax_moments:
+            pairs.append(("kelvin_twist", "kelvin_bend", 3e-4, 2e-4))
+        else:
+            assert "kelvin_twist" not in scene.bonds.stored  # no memory for what is not used
+        for along_n, across_n, size_n, size_t in pairs:
+            xn, xt = got[along_n].values[:, 0], got[across_n].values[:, 0]
+            if preset:
+                n = got.normal.values[:, 0]
+                assert np.abs(np.linalg.norm(xn, axis=1) / size_n - 1).max() <= 1e-12
+                assert np.abs(np.linalg.norm(xt, axis=1) / size_t - 1).max() <= 1e-12
+                assert np.abs(np.einsum("ki,ki->k", xn, n) / size_n - 1).max() <= 1e-12
+                assert np.abs(np.einsum("ki,ki->k", xt, n)).max() <= 1e-12 * size_t
+            elif case in MAXWELL_CASES:
+                assert not np.any(xn) and not np.any(xt)
         # (the nearly rigid arms: x_K ~ F / k_K, 1e-25 of a Maxwell spring's stretch)
 
 
 # -- 4. objectivity and rest ----------------------------------------------------
+@pytest.mark.parametrize("relax_moments", [False, True], ids=["elastic-moments",
+                                                           "relax-moments"])
 @pytest.mark.parametrize("relaxation", ["explicit", "exponential"])
-def test_preloaded_pair_spun_rigidly_through_a_full_turn(pair, relaxation):
+def test_preloaded_pair_spun_rigidly_through_a_full_turn(pair, relaxation, relax_moments):
     """A pre-loaded pair (F_n, F_t, the Kelvin deformations x_n, x_t, the
-    moments; x_t not parallel to F_t) translated and spun rigidly through one
+    moments and, relaxing them, the Kelvin rotations; x_t not parallel to F_t,
+    theta_bend not parallel to M_t) translated and spun rigidly through one
     full turn about an oblique axis (RigidSpin: increments of round-off). Each
     direction then follows its free response y_k = E^k y_0 in the turning frame,
-    y = (F, k_M x_K): exp(A t_k) (exponential), (I + A dt)^k (explicit), each
-    tangential component on its own. So the magnitudes of the four force and
-    Kelvin vectors follow it to 1e-10, the moments keep theirs, the normal ones
-    stay along n (with their signs), the tangential ones off it, and after the
-    turn every vector is the reference vector of the unturned pair."""
+    y = (F, k_M x_K) (the moments: (m, k_M theta_K), m = -M, with the bending
+    and torsional constants): exp(A t_k) (exponential), (I + A dt)^k
+    (explicit), each tangential component on its own. So the magnitudes of
+    the force and Kelvin vectors (and of the relaxing moments) follow it to
+    1e-10, elastic moments keep theirs, the normal ones (and the twists)
+    stay along n (with their signs), the tangential ones off it, and after
+    the turn every vector is the reference vector of the unturned pair."""
     steps, dt = 720, mx.DT
     rate = 2 * math.pi / (steps * dt)
     slow = 7.0  # relaxation times about 7 ms and longer: the state is still there after 14 ms
@@ -344,20 +490,30 @@ def test_preloaded_pair_spun_rigidly_through_a_full_turn(pair, relaxation):
     start = {"force_normal": 0.5 * pair.n, "force_tangential": 0.2 * u1,
              "kelvin_normal": 3e-7 * pair.n, "kelvin_tangential": -1e-6 * u2,
              "moment_normal": -1e-4 * pair.n, "moment_tangential": 2e-4 * u2}
+    if relax_moments:  # (k_M theta_K of the order of the moments)
+        start.update(kelvin_twist=1e-3 * pair.n, kelvin_bend=-1e-3 * u1)
     for name, value in start.items():
         setattr(scene.bonds, name, value[None])
     spin = mx.RigidSpin(pair.x, centre=(1e-3, -2e-3, 0.5e-3), axis=(0.4, 0.7, -0.59),
                         rate=rate, drift=(0.01, 0.0, -0.02))
-    ds = run(scene, Burgers(relaxation), spin, dt, steps)
+    ds = run(scene, Burgers(relaxation, relax_moments=relax_moments), spin, dt, steps)
     want = {}
+    slow_arms = dict(viscosity=slow * ETA, kelvin_viscosity=slow * KELVIN_ETA)
     for direction, name in (("normal", "normal"), ("shear", "tangential")):
-        arms = Arms(pair, direction, viscosity=slow * ETA, kelvin_viscosity=slow * KELVIN_ETA)
+        arms = Arms(pair, direction, **slow_arms)
         E = arms.free(relaxation, dt, steps)
         F0, w0 = start[f"force_{name}"], arms.k_M * start[f"kelvin_{name}"]
         want[f"force_{name}"] = E[:, 0, :1] * F0 + E[:, 0, 1:] * w0
         want[f"kelvin_{name}"] = (E[:, 1, :1] * F0 + E[:, 1, 1:] * w0) / arms.k_M
-    for name in ("moment_normal", "moment_tangential"):
-        want[name] = np.broadcast_to(start[name], (steps + 1, 3))
+    for which, (_, _, name, kelvin, _) in MOMENTS.items():
+        if not relax_moments:
+            want[name] = np.broadcast_to(start[name], (steps + 1, 3))
+            continue
+        arms = moment_arms(pair, which, **slow_arms)
+        E = arms.free(relaxation, dt, steps)
+        m0, w0 = -start[name], arms.k_M * start[kelvin]
+        want[name] = -(E[:, 0, :1] * m0 + E[:, 0, 1:] * w0)
+        want[kelvin] = (E[:, 1, :1] * m0 + E[:, 1, 1:] * w0) / arms.k_M
     n = ds.normal.values[:, 0]
     errs, ends = {}, {}
     for name, value in want.items():
@@ -366,7 +522,7 @@ def test_preloaded_pair_spun_rigidly_through_a_full_turn(pair, relaxation):
         errs[name] = np.max(np.abs(mag / mag_want - 1))
         ends[name] = np.linalg.norm(vec[-1] - value[-1]) / mag_want[-1]
         part = np.einsum("ki,ki->k", vec, n)
-        if name.endswith("normal"):
+        if name.endswith("normal") or name == "kelvin_twist":
             assert np.max(np.abs(np.abs(part) / mag - 1)) <= 1e-12, name
             assert np.all(np.sign(part) == np.sign(start[name] @ pair.n)), name
         else:
@@ -379,12 +535,19 @@ def test_preloaded_pair_spun_rigidly_through_a_full_turn(pair, relaxation):
     assert np.linalg.norm(want["force_normal"][-1]) < 0.5 * 0.5
     turn = want["force_tangential"][-1] / np.linalg.norm(want["force_tangential"][-1])
     assert turn @ u1 < 0.99
+    if relax_moments:
+        assert np.linalg.norm(want["moment_normal"][-1]) < 0.5 * 1e-4
+        turn = want["moment_tangential"][-1] / np.linalg.norm(want["moment_tangential"][-1])
+        assert turn @ u2 < 0.99
 
 
+@pytest.mark.parametrize("relax_moments", [False, True], ids=["elastic-moments",
+                                                           "relax-moments"])
 @pytest.mark.parametrize("relaxation", ["explicit", "exponential"])
-def test_zero_force_at_rest(relaxation):
+def test_zero_force_at_rest(relaxation, relax_moments):
     """Free bonded spheres at rest (oblique, unequal, Leapfrog with inertia):
-    no force, moment or Kelvin deformation ever appears and nothing moves."""
+    no force, moment or Kelvin deformation (or rotation) ever appears and
+    nothing moves."""
     p = Particles()
     x = np.array([[1e-4, 2e-4, -3e-4], [1e-4, 2e-4, -3e-4]])
     x[1] += 2.15e-3 * mx.unit((0.3, -0.5, 0.8))
@@ -392,24 +555,90 @@ def test_zero_force_at_rest(relaxation):
     b = Bonds.from_pairs(p, [(0, 1)], radius_ratio=0.6, young=YOUNG, poisson=0.22,
                          viscosity=ETA, kelvin_young=KELVIN_YOUNG, kelvin_viscosity=KELVIN_ETA)
     scene = Scene(p, b)
-    scene.pipeline = [BondKinematics(), BondForce(Burgers(relaxation)),
-                      mx.record(*STATE, "position", "force", "torque"), Leapfrog()]
+    state = STATE_M if relax_moments else STATE
+    scene.pipeline = [BondKinematics(), BondForce(Burgers(relaxation, relax_moments)),
+                      mx.record(*state, "position", "force", "torque"), Leapfrog()]
     ds = scene.run(steps=50, dt=1e-6)
-    for name in (*STATE, "force", "torque"):
+    for name in (*state, "force", "torque"):
         assert not np.any(ds[name].values), name
     assert np.array_equal(ds.position.values, np.broadcast_to(x, ds.position.shape))
 
 
+def test_relaxing_moments_survive_a_checkpoint(pair, tmp_path):
+    """The Kelvin rotations are lazy bond columns like the Kelvin
+    deformations: stored once Burgers(relax_moments=True) runs, saved and
+    loaded with the scene, and the loaded scene continues with the same
+    bits as the one that never stopped."""
+    vel = np.array([[0, 0, 0], 2e-3 * pair.n + 1e-3 * pair.t1])
+    ang = np.array([3.0 * pair.t2 + 5.0 * pair.n, -2.0 * pair.t1 + 40.0 * pair.n])
+    scene = burgers_scene(pair, velocity=vel, angular_velocity=ang)
+    scene.pipeline = [BondKinematics(), BondForce(Burgers("exponential", relax_moments=True)),
+                      Leapfrog()]
+    scene.run(steps=20, dt=2e-5, progress=False)
+    assert {"kelvin_twist", "kelvin_bend"} <= set(scene.bonds.stored)
+    assert np.abs(scene.bonds.kelvin_bend).max() > 0 and np.abs(scene.bonds.kelvin_twist).max() > 0
+    scene.save(tmp_path / "state.nc")
+    loaded = Scene.load(tmp_path / "state.nc")
+    assert repr(loaded.pipeline[1]) == repr(scene.pipeline[1])
+    for name in STATE_M:
+        assert np.array_equal(getattr(loaded.bonds, name), getattr(scene.bonds, name)), name
+    for s in (scene, loaded):
+        s.run(steps=20, dt=2e-5, progress=False)
+    for name in STATE_M:
+        assert np.array_equal(getattr(loaded.bonds, name), getattr(scene.bonds, name)), name
+
+
 # -- 5. the kernel: its twin, and its step to round-off ---------------------------------
+def moments_twin(moments, rotations, T, n, increments, radius, young, poisson, viscosity,
+                 kelvin_young, kelvin_viscosity, length_init, dt, exponential=False):
+    """Burgers' moments with ``relax_moments``, in numpy, from its docstring:
+    moments = (M_n, M_t), rotations = (theta_twist, theta_bend) (the Kelvin
+    arm's), (nb, 3) each, turned with T and projected along / off n. Per
+    element (torsion: G, G_K on J = 2 I; bending: E, E_K on I = pi R^4 / 4),
+    y = (m, k_M theta_K, k_M dphi) with m = -M, k_M = k S / L_init obeys
+    y' = M y / dt with M = [[-(a + c), b, 1], [c, -b, 0], [0, 0, 0]],
+    a = dt k / eta, b = dt k_K / eta_K, c = dt k / eta_K (a rigid Kelvin arm:
+    b = c = 0): y <- expm(M) y or (I + M) y, as tests/reference.burgers does
+    for the forces. Returns ((M_n, M_t), (theta_twist, theta_bend))."""
+    rotate = lambda s: np.einsum("bij,bj->bi", T, s)
+    along_n = lambda u: n * np.sum(n * u, axis=1, keepdims=True)
+    M_n, M_t = (rotate(s) for s in moments)
+    x_w, x_b = (rotate(s) for s in rotations)
+    M_n, x_w = along_n(M_n), along_n(x_w)
+    M_t, x_b = M_t - along_n(M_t), x_b - along_n(x_b)
+    I = np.pi * radius**4 / 4
+    shear = 1 / (2 * (1 + poisson))
+    rigid = np.isinf(kelvin_young) | np.isinf(kelvin_viscosity)
+
+    def element(M, x, dphi, k, k_K, section):
+        k_M = (k * section / length_init)[:, None]
+        A = np.zeros((len(M), 3, 3))
+        with np.errstate(invalid="ignore"):
+            b = np.where(rigid, 0.0, dt * k_K / kelvin_viscosity)
+            c = np.where(rigid, 0.0, dt * k / kelvin_viscosity)
+        A[:, 0, 0], A[:, 0, 1], A[:, 0, 2] = -(dt * k / viscosity + c), b, 1.0
+        A[:, 1, 0], A[:, 1, 1] = c, -b
+        step = expm(A) if exponential else np.eye(3) + A
+        y = np.einsum("bij,bjd->bid", step, np.stack([-M, k_M * x, k_M * dphi], axis=1))
+        return -y[:, 0], y[:, 1] / k_M
+
+    M_n, x_w = element(M_n, x_w, increments[2], young * shear, kelvin_young * shear, 2 * I)
+    M_t, x_b = element(M_t, x_b, increments[3], young, kelvin_young, I)
+    return (M_n, M_t), (x_w, x_b)
+
+
+@pytest.mark.parametrize("relax_moments", [False, True], ids=["elastic-moments",
+                                                           "relax-moments"])
 @pytest.mark.parametrize("exponential", [False, True])
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), dt=st.floats(1e-7, 1e-4))
-def test_kernel_matches_numpy(seed, dt, exponential):
+def test_kernel_matches_numpy(seed, dt, exponential, relax_moments):
     """Random polydisperse oblique bonds with random motion and pre-loaded
     states (test_kernels_vs_numpy's scene) plus random Kelvin arms, a quarter
     with kelvin_young = inf, a quarter with kelvin_viscosity = inf, and random
-    Kelvin deformations (zero where E_K = inf): every state equals
-    reference.burgers (scipy's expm of the augmented 3 x 3 step) to 1e-12."""
+    Kelvin deformations (and rotations; zero where E_K = inf): every state
+    equals reference.burgers (scipy's expm of the augmented 3 x 3 step) and,
+    relaxing the moments, :func:`moments_twin` to 1e-12."""
     p, b, rng = kv.random_bonded(seed)
     nb = len(b)
     ky = rng.uniform(1e7, 1e9, nb)
@@ -420,21 +649,36 @@ def test_kernel_matches_numpy(seed, dt, exponential):
     b.kelvin_young, b.kelvin_viscosity = ky, ke
     for name in ("kelvin_normal", "kelvin_tangential"):
         setattr(b, name, rng.normal(0, 1e-7, (nb, 3)) * (kind != 0)[:, None])
+    for name in ("kelvin_twist", "kelvin_bend"):  # radians: of the order of M / k_M
+        setattr(b, name, rng.normal(0, 1e-3, (nb, 3)) * (kind != 0)[:, None])
     kv.run_kinematics(p, b, dt)
     state = tuple(getattr(b, name).copy() for name in mx.STATE)
     kelvin = (b.kelvin_normal.copy(), b.kelvin_tangential.copy())
+    rotations = (b.kelvin_twist.copy(), b.kelvin_bend.copy())
     incs = (b.increment_normal, b.increment_tangential, b.increment_twist, b.increment_bend)
     want, want_k = ref.burgers(state, kelvin, b.frame_rotation, b.normal, incs, b.radius, b.young,
                                b.poisson, b.viscosity, ky, ke, b.length_init, dt, exponential)
+    want_r = rotations
+    if relax_moments:
+        moments, want_r = moments_twin(state[2:], rotations, b.frame_rotation, b.normal, incs,
+                                       b.radius, b.young, b.poisson, b.viscosity, ky, ke,
+                                       b.length_init, dt, exponential)
+        want = (*want[:2], *moments)
     bad = burgers(b.radius, b.young, b.poisson, b.viscosity, b.kelvin_young, b.kelvin_viscosity,
                   b.length_init, b.intact, b.normal, b.frame_rotation, *incs, b.force_normal,
                   b.force_tangential, b.moment_normal, b.moment_tangential, b.kelvin_normal,
-                  b.kelvin_tangential, dt, EXPONENTIAL if exponential else EXPLICIT)
+                  b.kelvin_tangential, b.kelvin_twist, b.kelvin_bend, dt,
+                  EXPONENTIAL if exponential else EXPLICIT, relax_moments)
     assert bad == -1
     got = (b.force_normal, b.force_tangential, b.moment_normal, b.moment_tangential,
-           b.kelvin_normal, b.kelvin_tangential)
-    for g, w in zip(got, (*want, *want_k)):
+           b.kelvin_normal, b.kelvin_tangential, b.kelvin_twist, b.kelvin_bend)
+    for g, w in zip(got[:6], (*want, *want_k)):
         kv.close(g, w)
+    for g, w in zip(got[6:], want_r):
+        if relax_moments:
+            kv.close(g, w)
+        else:  # not used: left as they were
+            assert np.array_equal(g, w)
 
 
 def exact_step(a, b, c):
@@ -487,18 +731,86 @@ def test_exponential_step_to_round_off(case):
     assert step_matrix(0.0, 0.0, 0.0, EXPONENTIAL) == (1.0, 0.0, 0.0, 1.0, 1.0, 0.0)
 
 
-# -- 6. the driver -------------------------------------------------------------------
+# -- 6. the explicit update's time-step limit with relaxing moments -----------------------
+def turning_anchor(rate_w0, kelvin, kelvin_rate_w0):
+    """Factory of a sphere on a bond to a clamped one, free to turn but not to
+    move (the bending and the shear lever's modes only), with the Maxwell
+    arm's rate E / eta = rate_w0 w0, E_K = kelvin E and E_K / eta_K =
+    kelvin_rate_w0 w0, w0 = sqrt(k_b / I) of the sphere."""
+    def make():
+        p = Particles()
+        p.add(position=[[0, 0, 0], 2.1e-3 * np.array([0.6, 0.0, 0.8])], radius=[1e-3, 1.1e-3],
+              density=2500.0)
+        p.fixed_translation[:] = True
+        p.fixed_rotation[0] = True
+        b = Bonds.from_pairs(p, [(0, 1)], radius_ratio=0.6, young=1e8, poisson=0.3)
+        w0 = math.sqrt(b.young[0] * math.pi * b.radius[0] ** 4 / 4 / b.length_init[0]
+                       / p.inertia[1])
+        b.viscosity = b.young / (rate_w0 * w0)
+        b.kelvin_young = kelvin * b.young
+        b.kelvin_viscosity = b.kelvin_young / (kelvin_rate_w0 * w0)
+        return p, b
+    return make
+
+
+@pytest.mark.parametrize("rates", [(1.0, 1.0, 1.0), (0.5, 2.0, 0.3)])
+def test_explicit_relaxing_moments_limit_the_step(rates):
+    """Burgers(explicit, relax_moments=True) declares the bending moment's
+    fast rate where an end rotates freely: on a sphere that only turns, its
+    critical_timestep is below the one without relax_moments, it is stable
+    there and blows up at 1 / 0.75 of it (the pairing of the fastest mode
+    with the fastest rate is pessimistic here: 0.80 and 0.92 of the first
+    blow-up step found on a 1 % grid), and the estimate that ignores the
+    moments' rate is unstable for it."""
+    make = turning_anchor(*rates)
+    relaxing, elastic = Burgers("explicit", relax_moments=True), Burgers("explicit")
+
+    def estimate(law):
+        scene = Scene(*make())
+        scene.pipeline = default_pipeline(scene, law=law, breakage=False)
+        return critical_timestep(scene)
+
+    dt, plain = estimate(relaxing), estimate(elastic)
+    assert dt.branch == "viscous" and float(dt) < 0.95 * float(plain)
+    assert not blows_up(make, relaxing, float(dt), 3000)
+    assert blows_up(make, relaxing, float(dt) / 0.75, 3000)
+    assert blows_up(make, relaxing, float(plain), 3000)
+    assert not blows_up(make, elastic, float(plain), 3000)
+
+
+# -- 7. the driver -------------------------------------------------------------------
 def test_contract_options_and_checks(pair):
     law = Burgers("exponential")
-    assert repr(law) == "Burgers(relaxation='exponential')"
-    assert law.parameters() == {"relaxation": "exponential"}
-    assert repr(Burgers()) == "Burgers(relaxation='explicit')"
+    assert repr(law) == "Burgers(relaxation='exponential', relax_moments=False)"
+    assert law.parameters() == {"relaxation": "exponential", "relax_moments": False}
+    assert repr(Burgers()) == "Burgers(relaxation='explicit', relax_moments=False)"
+    assert repr(Burgers(relax_moments=True)) == "Burgers(relaxation='explicit', relax_moments=True)"
     with pytest.raises(ValueError, match="Burgers.relaxation"):
         Burgers("implicit")
+    with pytest.raises(TypeError, match=r"Burgers.relax_moments: expected True or False, "
+                                        r"got 'yes'"):
+        Burgers(relax_moments="yes")
     force = BondForce(law)
     for column in ("bonds.viscosity", "bonds.kelvin_young", "bonds.kelvin_viscosity"):
         assert column in force.reads
     assert {"bonds.kelvin_normal", "bonds.kelvin_tangential"} <= set(force.writes)
+    # the Kelvin rotations are state only when the moments relax
+    assert not {"bonds.kelvin_twist", "bonds.kelvin_bend"} & set(force.writes)
+    relaxing = BondForce(Burgers(relax_moments=True))
+    assert {"bonds.kelvin_twist", "bonds.kelvin_bend"} <= set(relaxing.writes)
+    assert type(law).state == law.state  # the class keeps the default
+    # a Burgers pickled before the option existed (no relax_moments in its
+    # __dict__) loads as the default
+    old = Burgers.__new__(Burgers)
+    old.__dict__.update(_mode=law._mode, relaxation="exponential")
+    assert old.relax_moments is False and old.state == law.state
+    assert pickle.loads(pickle.dumps(old)).parameters() == law.parameters()
+    # relaxing the moments: a deformed rigid Kelvin spring is refused in rotation too
+    scene = burgers_scene(pair, kelvin_young=np.inf)
+    scene.bonds.kelvin_bend = [1e-4 * pair.t1]
+    Burgers().check(scene.bonds)  # not read without relax_moments
+    with pytest.raises(ValueError, match=r"bonds.kelvin_bend .*kelvin_young is inf.*bond 0"):
+        Burgers(relax_moments=True).check(scene.bonds)
     # usable: a locked Kelvin spring (eta_K inf) holding a deformation, the SLS
     scene = burgers_scene(pair, kelvin_viscosity=np.inf)
     scene.bonds.kelvin_normal = [1e-7 * pair.n]

@@ -98,7 +98,8 @@ def step_matrix(a, b, c, mode):
 def burgers(radius, young, poisson, viscosity, kelvin_young, kelvin_viscosity, length_init,
             intact, normal, frame_rotation, increment_normal, increment_tangential,
             increment_twist, increment_bend, force_normal, force_tangential, moment_normal,
-            moment_tangential, kelvin_normal, kelvin_tangential, dt, mode):
+            moment_tangential, kelvin_normal, kelvin_tangential, kelvin_twist, kelvin_bend, dt,
+            mode, relax_moments):
     """The Burgers solid bond update (systems/bond_laws/burgers.py), every intact bond.
 
     Per direction (normal: k = E, k_K = E_K; tangential: k = G, k_K = G_K),
@@ -112,8 +113,20 @@ def burgers(radius, young, poisson, viscosity, kelvin_young, kelvin_viscosity, l
 
     A rigid Kelvin arm (kelvin_young or kelvin_viscosity inf) takes the Maxwell
     kernel's own factors (e11, g1) = (a, g) and e12 = e21 = g2 = 0, e22 = 1: the
-    Maxwell update to the bit, x_K carried unchanged. Moments as Maxwell's
-    (elastic, incremental).
+    Maxwell update to the bit, x_K carried unchanged.
+
+    Moments: without ``relax_moments`` as Maxwell's (elastic, incremental).
+    With it, the bending moment follows the normal direction's element and
+    the torsional one the tangential one (the same step matrices: their
+    rates do not depend on the section), with K_M = k I / L_init (bending),
+    k_t J / L_init (torsion) and the Kelvin arm's rotation theta_K
+    (kelvin_bend, kelvin_twist [rad], carried with T like x_K); the moment
+    on particle i is restoring, M = -m with m the element's moment, so::
+
+        M       <- e11 M - e12 K_M theta_K - g1 K_M dphi
+        theta_K <- -e21 M / K_M + e22 theta_K + g2 dphi
+
+    (a rigid Kelvin arm: Maxwell's relax_moments update to the bit).
 
     radius, length_init : (nb,) float64 [m]; young, kelvin_young : (nb,) float64
     [Pa] (kelvin_young inf: rigid Kelvin spring); poisson : (nb,) float64 [1]
@@ -126,7 +139,11 @@ def burgers(radius, young, poisson, viscosity, kelvin_young, kelvin_viscosity, l
     moment_normal, moment_tangential : (nb, 3) float64 [N m], updated in place
     kelvin_normal, kelvin_tangential : (nb, 3) float64 [m], the Kelvin arm's
     deformation, updated in place
+    kelvin_twist, kelvin_bend : (nb, 3) float64 [rad], the Kelvin arm's
+    rotations, updated in place (read only with relax_moments: else any
+    (0, 3) arrays)
     dt : float [s], the span of the increments; mode : EXPLICIT or EXPONENTIAL
+    relax_moments : bool
     Returns the first bond whose state went non-finite, or -1.
     """
     bad = -1
@@ -136,6 +153,8 @@ def burgers(radius, young, poisson, viscosity, kelvin_young, kelvin_viscosity, l
     xt = np.empty(3)
     mn = np.empty(3)
     mt = np.empty(3)
+    xw = np.empty(3)
+    xb = np.empty(3)
     for b in range(radius.shape[0]):
         if not intact[b]:
             continue
@@ -147,16 +166,16 @@ def burgers(radius, young, poisson, viscosity, kelvin_young, kelvin_viscosity, l
         if math.isinf(ek) or math.isinf(etak):
             an, gn = relaxation(dt, viscosity[b] / kn, mode)
             at, gt = relaxation(dt, viscosity[b] / kt, mode)
-            n11, n12, n21, n22, n1, n2 = an, 0.0, 0.0, 1.0, gn, 0.0
-            t11, t12, t21, t22, t1, t2 = at, 0.0, 0.0, 1.0, gt, 0.0
+            n11, n12, e21n, n22, n1, n2 = an, 0.0, 0.0, 1.0, gn, 0.0
+            t11, t12, e21t, t22, t1, t2 = at, 0.0, 0.0, 1.0, gt, 0.0
         else:
             ekt = ek / (2.0 * (1.0 + poisson[b]))
-            n11, n12, n21, n22, n1, n2 = step_matrix(dt * kn / viscosity[b], dt * ek / etak,
-                                                     dt * kn / etak, mode)
-            t11, t12, t21, t22, t1, t2 = step_matrix(dt * kt / viscosity[b], dt * ekt / etak,
-                                                     dt * kt / etak, mode)
+            n11, n12, e21n, n22, n1, n2 = step_matrix(dt * kn / viscosity[b], dt * ek / etak,
+                                                      dt * kn / etak, mode)
+            t11, t12, e21t, t22, t1, t2 = step_matrix(dt * kt / viscosity[b], dt * ekt / etak,
+                                                      dt * kt / etak, mode)
         kmn, kmt = kn * area * inv_l, kt * area * inv_l
-        n21, t21 = n21 / kmn, t21 / kmt
+        n21, t21 = e21n / kmn, e21t / kmt
         carry(T, n, force_normal[b], force_tangential[b], fn, ft)
         carry(T, n, kelvin_normal[b], kelvin_tangential[b], xn, xt)
         for d in range(3):
@@ -167,11 +186,28 @@ def burgers(radius, young, poisson, viscosity, kelvin_young, kelvin_viscosity, l
                                       + t1 * kt * area * inv_l * increment_tangential[b, d])
             kelvin_normal[b, d] = n21 * fn[d] + n22 * xn[d] + n2 * increment_normal[b, d]
             kelvin_tangential[b, d] = t21 * ft[d] + t22 * xt[d] + t2 * increment_tangential[b, d]
-        elastic_moments(T, n, moment_normal[b], moment_tangential[b], increment_twist[b],
-                        increment_bend[b], kt * twist * inv_l, kn * bend * inv_l, mn, mt)
+        if relax_moments:
+            kmw, kmb = kt * twist * inv_l, kn * bend * inv_l
+            w21, b21 = e21t / kmw, e21n / kmb
+            carry(T, n, moment_normal[b], moment_tangential[b], mn, mt)
+            carry(T, n, kelvin_twist[b], kelvin_bend[b], xw, xb)
+            for d in range(3):
+                # M = -m: Maxwell's M <- a M + (-(g k J / L)) dphi, bit for bit when rigid
+                moment_normal[b, d] = (t11 * mn[d] - t12 * kmw * xw[d]
+                                       - t1 * kt * twist * inv_l * increment_twist[b, d])
+                moment_tangential[b, d] = (n11 * mt[d] - n12 * kmb * xb[d]
+                                           - n1 * kn * bend * inv_l * increment_bend[b, d])
+                kelvin_twist[b, d] = t22 * xw[d] - w21 * mn[d] + t2 * increment_twist[b, d]
+                kelvin_bend[b, d] = n22 * xb[d] - b21 * mt[d] + n2 * increment_bend[b, d]
+        else:
+            elastic_moments(T, n, moment_normal[b], moment_tangential[b], increment_twist[b],
+                            increment_bend[b], kt * twist * inv_l, kn * bend * inv_l, mn, mt)
         if bad < 0 and not (finite(force_normal[b], force_tangential[b], moment_normal[b],
                                    moment_tangential[b])
                             and finite(kelvin_normal[b], kelvin_tangential[b],
                                        kelvin_normal[b], kelvin_tangential[b])):
+            bad = b
+        if bad < 0 and relax_moments and not finite(kelvin_twist[b], kelvin_bend[b],
+                                                     kelvin_twist[b], kelvin_bend[b]):
             bad = b
     return bad
