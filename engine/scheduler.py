@@ -137,21 +137,22 @@ class Scheduler:
     # -- stretches ---------------------------------------------------------------------
     def stretch_length(self, left):
         """Steps from the next one on that run with no Python system firing,
-        ending at the first guard check or checkpoint (at most ``left``)."""
+        ending at the first checkpoint (or guard check, when the guard's
+        bounds need Python), at most ``left``."""
         s0, dt, clock = self.clock.step, self.dt, self.clock
         limit = min(left, STRETCH_MAX)
         for boundary in (0 if self.guard_inside else self.every, self.saves):
             if boundary:
                 limit = min(limit, boundary - s0 % boundary)
-        for s, compiled, after in zip(self.active, self.kernels, self.after):
-            if compiled:
-                continue
-            for k in range(1, limit + 1):  # iteration k sees step s0 + k (after) or - 1
-                seen = s0 + k - (0 if after else 1)
-                time = clock.origin_time + (seen - clock.origin_step) * dt
-                if s.trigger(seen, time, dt):
-                    limit = k - 1
-                    break
+        python = [(s.trigger, 0 if after else 1)
+                  for s, compiled, after in zip(self.active, self.kernels, self.after)
+                  if not compiled]
+        origin, t0 = clock.origin_step, clock.origin_time
+        for k in range(1, limit + 1):  # iteration k sees step s0 + k (after) or s0 + k - 1
+            for trigger, before in python:
+                seen = s0 + k - before
+                if trigger(seen, t0 + (seen - origin) * dt, dt):
+                    return k - 1
         return limit
 
     def run_stretch(self, m):
