@@ -1,6 +1,9 @@
 """Benchmark study: the bonded block of studies.peers, stepped by the full
 bond pipeline, timed against size, against plain numpy and against YADE and
-LAMMPS on the identical scene (issue 7).
+LAMMPS on the identical scene (issue 7); and beside it the scenes of other
+shapes, each against YADE and LAMMPS on the identical scene: the cantilever
+chain, the impact, and the almost empty two-sphere pipeline, with where each
+scene's step goes.
 
 The scene
 ---------
@@ -60,12 +63,47 @@ updates per second and kinetic energy after those steps against
 viscobond's. The study installs nothing: YADE is ``apt-get install
 yade``, LAMMPS ``pip install lammps mpich``.
 
-All of it runs at numba's current thread count (``viscobond study benchmark
---threads N`` sets it), recorded in the attrs.
+The block runs at numba's current thread count (``viscobond study
+benchmark --threads N`` sets it), recorded in the attrs.
+
+The other scenes
+----------------
+Run after the block, in ``ROUNDS`` interleaved rounds (each round runs every
+code once, so a change of the machine's load falls on all of them; times
+are medians over the rounds). See studies.peers for the scenes and
+``studies/peers/*_chain.py``, ``*_impact.py`` for the peers' versions and what
+differs (:data:`CHAIN_MODELS`, :data:`IMPACT_MODELS`, in the attrs).
+
+* The cantilever chain of README.md's "A first script" (``peers.chain``:
+  5 spheres, 4 bonds, sphere 0 clamped, PointLoad 1e-3 N on sphere 4,
+  LocalDamping 0.3, dt 1e-7 s, ``CHAIN_STEPS`` steps, 1 thread or rank):
+  viscobond with its Maxwell bonds (eta 1e3 Pa s) and in the elastic
+  limit, YADE and LAMMPS elastic (neither has a Maxwell bond) with
+  viscobond's bond stiffnesses and a Cundall damping of the same
+  coefficient; time per step (the median of ``CHAIN_CHUNKS`` chunks) and
+  the tip deflection after the run against viscobond elastic's, damped
+  and, once, undamped (the state check of the bond models alone).
+* The impact (``peers.impact``: 876 spheres, 2529 Maxwell bonds that break,
+  Hertz-Mindlin contacts, at 5 m/s onto the wall z = 0, ``IMPACT_STEPS``
+  steps): viscobond at 1 and 2 threads and, at 1, in the elastic limit (the
+  peers' bonds are elastic), YADE at 1, LAMMPS at 1 and 2 ranks, each in
+  ``IMPACT_SAMPLES`` timed chunks (the time is their sum: the cost changes
+  as the fracture goes on) with, after each chunk
+  (untimed), the broken bonds and the contacts (by geometry, the same
+  measure for every code: overlapping unbonded pairs, particles on the
+  wall). viscobond's bonds broken at 1 and 2 threads must be the same.
+* The two-sphere scene (``peers.viscobond_pair``: one bond, the fused bond
+  pass and the leapfrog): the per-step cost of an almost empty pipeline,
+  and of a ``run(steps=0)``.
+* Where the time goes: one profiled run (``profile=True``) of the block at
+  the compare size, the chain, the impact at 1 and 2 threads and the two
+  spheres: seconds per step in each system and outside them
+  (:data:`LOOP`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import gc
 import json
@@ -193,7 +231,7 @@ def measure(n, chunk_s, repeats):
     plan = s.plan(show=False)
     return dict(n=n, bonds=nb, particles=npart, build_s=build, setup_s=setup, first_s=first,
                 chunk=chunk, per_run=per_run, per_step=per_step, step_s=float(np.median(per_step)),
-                shares={k: v / wall for k, v in timings.items()},
+                shares={k: v / wall for k, v in timings.items()}, profiled_s=wall / chunk,
                 bond_bytes=(table_bytes(s.bonds) + scratch) / nb, scratch_bytes=scratch / nb,
                 fixed_bytes=fixed,
                 particle_bytes=table_bytes(s.particles) / npart,
@@ -389,6 +427,205 @@ def run_peers(n, steps, energy, skip=None):
     return rows
 
 
+# -- the other scenes: the cantilever chain, the impact, the almost empty pair ------
+
+#: (full, smoke) interleaved rounds of the chain and impact runs (each round
+#: runs every code once; the times are medians over the rounds)
+ROUNDS = (3, 1)
+#: (full, smoke) steps of the chain and of the impact
+CHAIN_STEPS = (peers.CHAIN_STEPS, 1_000)
+IMPACT_STEPS = (peers.IMPACT["steps"], 400)
+#: timed chunks of a chain run (the median chunk gives its time per step)
+CHAIN_CHUNKS = 5
+#: chunks of an impact run, each timed (their sum is its time), the state
+#: sampled after each
+IMPACT_SAMPLES = 6
+#: (full, smoke) steps of the two-sphere scene, in CHAIN_CHUNKS timed chunks
+PAIR_STEPS = (20_000, 1_000)
+#: (label, code, viscosity [Pa s], damping, timed): the chain's runs, all at 1
+#: thread or rank; the peers' bonds are elastic (viscobond's elastic limit),
+#: so each is compared with the viscobond elastic run of the same damping.
+#: Untimed runs (the undamped state check) run in the first round only.
+CHAIN_RUNS = (
+    ("viscobond Maxwell", "viscobond", peers.CHAIN_VISCOSITY, peers.CHAIN_DAMPING, True),
+    ("viscobond elastic", "viscobond", math.inf, peers.CHAIN_DAMPING, True),
+    ("YADE -j1", "yade", math.inf, peers.CHAIN_DAMPING, True),
+    ("LAMMPS 1 rank", "lammps", math.inf, peers.CHAIN_DAMPING, True),
+    ("viscobond elastic, c = 0", "viscobond", math.inf, 0.0, False),
+    ("YADE -j1, c = 0", "yade", math.inf, 0.0, False),
+    ("LAMMPS 1 rank, c = 0", "lammps", math.inf, 0.0, False),
+)
+#: (label, code, threads or ranks, bond viscosity [Pa s]): the impact's runs;
+#: the peers' bonds are elastic, so viscobond also runs its elastic limit
+IMPACT_RUNS = (
+    ("viscobond 1 thread", "viscobond", 1, peers.IMPACT["viscosity"]),
+    ("viscobond 2 threads", "viscobond", 2, peers.IMPACT["viscosity"]),
+    ("viscobond elastic", "viscobond", 1, math.inf),
+    ("YADE -j1", "yade", 1, math.inf),
+    ("LAMMPS 1 rank", "lammps", 1, math.inf),
+    ("LAMMPS 2 ranks", "lammps", 2, math.inf))
+
+
+@contextlib.contextmanager
+def _threads(n):
+    """numba at ``n`` threads inside the block, its thread count restored after."""
+    old = numba.get_num_threads()
+    numba.set_num_threads(n)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(old)
+
+
+def _attempt(status, call):
+    """(result or None, status): ``call()`` unless ``status`` says why not;
+    a failing peer gives its first error line as the status."""
+    if status != "ok":
+        return None, status
+    try:
+        return call(), "ok"
+    except (RuntimeError, subprocess.TimeoutExpired) as err:
+        return None, f"failed: {str(err).strip().splitlines()[0][:200]}"
+
+
+def _can_run(code, smoke, found, threads=1):
+    """Why a run cannot go ("ok" if it can)."""
+    if code == "viscobond":
+        return "ok" if threads <= numba.config.NUMBA_NUM_THREADS else \
+            f"not run (numba has {numba.config.NUMBA_NUM_THREADS} threads)"
+    if smoke:
+        return "not run (smoke)"
+    return "ok" if found[code] else "not installed"
+
+
+def chain_runs(steps, rounds, smoke, found, timeout=1800):
+    """Every CHAIN_RUNS run, interleaved over ``rounds`` rounds: a dict of
+    lists (label, status, version, step_s per round, tip deflection [m])."""
+    out = {k: [] for k in ("status", "version", "rounds", "tip", "run_counts")}
+    results = [[] for _ in CHAIN_RUNS]
+    statuses = [_can_run(code, smoke, found) for _, code, *_ in CHAIN_RUNS]
+    for k in range(rounds):
+        for row, (name, code, viscosity, damping, timed) in enumerate(CHAIN_RUNS):
+            if k and not timed:
+                continue
+            print(f"benchmark: chain, {name}, round {k + 1}", file=sys.stderr)
+
+            def call():
+                if code == "viscobond":
+                    with _threads(1):
+                        return peers.run_viscobond_chain(steps, viscosity, damping, CHAIN_CHUNKS)
+                run = peers.run_yade_chain if code == "yade" else peers.run_lammps_chain
+                return run(steps, damping, CHAIN_CHUNKS, timeout=timeout)
+
+            result, statuses[row] = _attempt(statuses[row], call)
+            if result is not None:
+                results[row].append(result)
+    for row, status in enumerate(statuses):
+        got = results[row]
+        out["status"].append(status if got or status != "ok" else "not run")
+        out["version"].append(str(got[0]["version"]) if got else "")
+        out["rounds"].append([r["step_s"] for r in got] + [math.nan] * (rounds - len(got)))
+        out["tip"].append(got[0]["tip_deflection"] if got else math.nan)
+        out["run_counts"].append(str(got[0].get("run_counts", "")) if got else "")
+    return out
+
+
+def impact_runs(steps, rounds, smoke, found, timeout=1800):
+    """Every IMPACT_RUNS run, interleaved over ``rounds`` rounds: a dict of
+    lists (status, version, step_s per round, the first round's samples,
+    broken count and kinetic energy, and viscobond's intact flags)."""
+    keys = ("status", "version", "rounds", "broken", "broken_samples", "contact_samples",
+            "wall_contact_samples", "energy", "intact", "threads", "run_counts")
+    out = {k: [] for k in keys}
+    results = [[] for _ in IMPACT_RUNS]
+    statuses = [_can_run(code, smoke, found, n) for _, code, n, _ in IMPACT_RUNS]
+    for k in range(rounds):
+        for row, (name, code, n, viscosity) in enumerate(IMPACT_RUNS):
+            print(f"benchmark: impact, {name}, round {k + 1}", file=sys.stderr)
+
+            def call():
+                if code == "viscobond":
+                    with _threads(n):
+                        return peers.run_viscobond_impact(steps, IMPACT_SAMPLES,
+                                                          viscosity=viscosity)
+                if code == "yade":
+                    return peers.run_yade_impact(steps, IMPACT_SAMPLES, threads=n,
+                                                 timeout=timeout)
+                return peers.run_lammps_impact(steps, IMPACT_SAMPLES, ranks=n, timeout=timeout)
+
+            result, statuses[row] = _attempt(statuses[row], call)
+            if result is not None:
+                results[row].append(result)
+    samples = len(peers.common.chunks(steps, IMPACT_SAMPLES))
+    for row, status in enumerate(statuses):
+        got = results[row]
+        first = got[0] if got else {}
+        out["status"].append(status if got or status != "ok" else "not run")
+        out["version"].append(str(first.get("version", "")))
+        out["threads"].append(IMPACT_RUNS[row][2])
+        out["rounds"].append([r["step_s"] for r in got] + [math.nan] * (rounds - len(got)))
+        out["broken"].append(first.get("broken", -1))
+        for key in ("broken_samples", "contact_samples", "wall_contact_samples"):
+            out[key].append(first.get(key, [-1] * samples))
+        out["energy"].append(first.get("kinetic_energy", math.nan))
+        out["intact"].append(first.get("intact"))
+        out["run_counts"].append(str(first.get("run_counts", "")))
+        if IMPACT_RUNS[row][1] == "viscobond" and len(got) > 1:  # every round: the same fracture
+            if any(r["intact"] != first["intact"] for r in got):
+                raise RuntimeError(f"benchmark: the impact's {IMPACT_RUNS[row][0]} broke other "
+                                   f"bonds in another round")
+    return out
+
+
+def _per_step(timings, steps):
+    """Seconds per step of each system of a profiled run, and of :data:`LOOP`
+    (the run's wall time less the systems'); the run's total per step."""
+    run = timings.pop("run")
+    systems = {k: v / steps for k, v in timings.items()}
+    systems[LOOP] = max(run - sum(timings.values()), 0.0) / steps
+    return systems, run / steps
+
+
+def profiles(block_row, steps, smoke, timed):
+    """Where each scene's step goes: (case label, seconds per step of the
+    profiled run, of the timed runs, {system: seconds per step of the
+    profiled run}) of one profiled viscobond run of the block (the
+    ``measure`` row given), the chain (1 thread), the impact (1 and 2
+    threads) and the two-sphere scene (1 thread); ``timed`` maps "chain",
+    "impact 1", "impact 2" to their timed runs' seconds per step. Also the
+    two-sphere scene's (median step_s, run(steps=0) seconds). A profiled run
+    times each system from Python; the timed runs take the engine's fastest
+    path, so the two totals may differ."""
+    mode = 1 if smoke else 0
+    n = block_row["n"]
+    profiled = block_row["profiled_s"]
+    cases = [(f"block {n}^3 ({numba.get_num_threads()} threads)", profiled, block_row["step_s"],
+              {k: v * profiled for k, v in block_row["shares"].items()})]
+    with _threads(1):
+        print("benchmark: profiles: chain", file=sys.stderr)
+        timings = peers.profiled(peers.viscobond_chain(), steps["chain"], peers.DT)
+        systems, step = _per_step(timings, steps["chain"])
+        cases.append(("chain (1 thread)", step, timed["chain"], systems))
+    for threads in (1, 2):
+        if threads > numba.config.NUMBA_NUM_THREADS:
+            continue
+        with _threads(threads):
+            print(f"benchmark: profiles: impact, {threads} threads", file=sys.stderr)
+            warm = peers.viscobond_impact()
+            warm.run(steps=20, dt=peers.IMPACT["dt"], progress=False)
+            timings = peers.profiled(peers.viscobond_impact(), steps["impact"],
+                                     peers.IMPACT["dt"])
+        systems, step = _per_step(timings, steps["impact"])
+        cases.append((f"impact ({threads} thread{'s' if threads > 1 else ''})", step,
+                      timed[f"impact {threads}"], systems))
+    with _threads(1):
+        print("benchmark: the two-sphere scene", file=sys.stderr)
+        pair = peers.run_viscobond_pair(PAIR_STEPS[mode], CHAIN_CHUNKS, profile=True)
+    systems, step = _per_step(pair["timings"], PAIR_STEPS[mode])
+    cases.append(("two spheres, one bond (1 thread)", step, pair["step_s"], systems))
+    return cases, (pair["step_s"], pair["run_s"])
+
+
 def _load():
     """The 1-minute load average (others' work shares the CPUs), nan where unknown."""
     return os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
@@ -414,8 +651,21 @@ def run(out=".", smoke=False):
     ``peer_bond_updates_per_s``, ``peer_wall_s``, ``peer_threads``,
     ``peer_kinetic_energy``, ``peer_kinetic_energy_relative_difference``,
     ``viscobond_over_peer``. Coordinates ``bonds``, ``particles`` along size.
+    The other scenes: (chain_run,) ``chain_status``, ``chain_version``,
+    ``chain_code``, ``chain_viscosity``, ``chain_damping``, ``chain_step_s``,
+    ``chain_time_over_viscobond``, ``chain_tip_deflection``,
+    ``chain_tip_relative_difference``; (chain_run, round)
+    ``chain_step_s_rounds``; (impact_run,) ``impact_status``,
+    ``impact_version``, ``impact_threads``, ``impact_step_s``,
+    ``impact_time_over_viscobond``, ``impact_broken``,
+    ``impact_kinetic_energy``; (impact_run, sample) ``impact_broken_samples``,
+    ``impact_contact_samples``, ``impact_wall_contact_samples`` (coordinate
+    ``sample_step``); (impact_run, round) ``impact_step_s_rounds``; (case,)
+    ``case_step_s`` (the profiled run's), ``case_timed_step_s``; (case,
+    case_system) ``case_system_s``, ``case_share``.
     attrs: threads, machine, scene and law, plan and fused system, scaling
-    exponent, numpy, shuffled-order, one-thread, JIT and memory results, ratios.
+    exponent, numpy, shuffled-order, one-thread, JIT and memory results, ratios;
+    the chain's, the impact's and the two spheres' results and ratios.
     """
     os.makedirs(out, exist_ok=True)
     clock = perf_counter()
@@ -436,14 +686,24 @@ def run(out=".", smoke=False):
     memory_size = max(*sizes, JIT_SIZE)  # in smaller ones the interpreter's own memory shows
     memory = run_probe(memory_size)
     table = run_peers(COMPARE, PEER_STEPS, energy, skip="not run (smoke)" if smoke else None)
+    found = peers.available() if not smoke else {}
+    steps = {"chain": CHAIN_STEPS[mode], "impact": IMPACT_STEPS[mode]}
+    chain = chain_runs(steps["chain"], ROUNDS[mode], smoke, found)
+    impact = impact_runs(steps["impact"], ROUNDS[mode], smoke, found)
+    at = {r["n"]: r for r in rows}[compare]
+    row = lambda runs, label: [r[0] for r in runs].index(label)
+    timed = {"chain": _median(chain["rounds"][row(CHAIN_RUNS, "viscobond Maxwell")]),
+             "impact 1": _median(impact["rounds"][row(IMPACT_RUNS, "viscobond 1 thread")]),
+             "impact 2": _median(impact["rounds"][row(IMPACT_RUNS, "viscobond 2 threads")])}
+    cases, (pair_step, pair_run) = profiles(at, steps, smoke, timed)
     elapsed = perf_counter() - clock
 
     ds = _dataset(rows, numpy_diffs, table)
+    ds = ds.merge(_scenes_dataset(chain, impact, cases, steps))
     bonds = ds.bonds.values
     fit = (np.ones(len(bonds), bool) if smoke
            else (bonds >= FIT_BONDS[0]) & (bonds <= FIT_BONDS[1]))
     slope, offset = np.polyfit(np.log(bonds[fit]), np.log(ds.step_s.values[fit]), 1)
-    at = {r["n"]: r for r in rows}[compare]
     rate = at["bonds"] / at["step_s"]
     numpy_rate = at["bonds"] / numpy_step
     peer_rate = dict(zip([p[0] for p in PEERS], table["rate"]))
@@ -488,6 +748,7 @@ def run(out=".", smoke=False):
                                                 + MEMORY_LIMITS[1] * np_max),
         memory_limit_bytes_per_bond=MEMORY_LIMITS[0],
         memory_limit_bytes_per_particle=MEMORY_LIMITS[1],
+        **_scenes_attrs(ds, impact, steps, ROUNDS[mode], pair_step, pair_run),
         wall_time_s=elapsed)
     ds["viscobond_over_peer"] = ("peer", rate / ds.peer_bond_updates_per_s.values,
                                  {"long_name": f"viscobond's rate at {compare}^3 "
@@ -550,6 +811,178 @@ def _dataset(rows, numpy_diffs, table):
                 "system": systems, "quantity": list(QUANTITIES),
                 "peer": np.array([p[0] for p in PEERS], dtype=object)})
     return ds
+
+
+def _median(values):
+    """Median of the finite values, nan if none (no warning)."""
+    finite = [v for v in values if math.isfinite(v)]
+    return float(np.median(finite)) if finite else math.nan
+
+
+def _ratio(a, b):
+    return a / b if math.isfinite(a) and math.isfinite(b) and b > 0 else math.nan
+
+
+#: what differs between the codes' models (written into the attrs, printed)
+CHAIN_MODELS = (
+    "viscobond Maxwell: the README scene (eta 1e3 Pa s, exponential relaxation, c 0.3); the "
+    "peers have no Maxwell bond, so they run the elastic limit (eta = inf) with the bond "
+    "stiffnesses E A / L_init, G A / L_init, E I / L_init, G J / L_init of viscobond's bond "
+    "(surface length L_init) and are compared with viscobond elastic at the same damping. "
+    "YADE: CohFrictPhys beams (total-form moments), NewtonIntegrator damping = viscobond's "
+    "LocalDamping definition, the tip pre-kicked so that its first step is leapfrog's half "
+    "kick. LAMMPS: bpm/rotational (Wang's total-form beam), velocity Verlet, "
+    "fix damping/cundall (sign of F v at the half-step velocity, sign(0) = +1; YADE and "
+    "viscobond: sign of F (v + F dt / 2m)).")
+IMPACT_MODELS = (
+    "viscobond: Maxwell bonds (eta 5e5 Pa s: tau_n = 1 ms, tau_t = 2.5 ms, of the order of "
+    "the 0.6 ms run), breakage when sigma = F_n/A + |M_t| R_b/I >= sigma_max or "
+    "tau = |F_t|/A + |M_n| R_b/J >= tau_max; broken pairs become Hertz-Mindlin contacts. "
+    "The peers' bonds are elastic (no relaxation), with viscobond's stiffnesses: compare "
+    "them with viscobond elastic (the same run at eta = inf). "
+    "YADE: breaks in tension (F_n > sigma_max A, the interaction erased) or shear "
+    "(|F_t| > tau_max A, then a frictional contact with the bond's normal stiffness until the "
+    "pair separates); moments are not in its criterion; contacts Law2_ScGeom_MindlinPhys_"
+    "Mindlin with viscobond's normal dashpot, tangential dashpot = the normal one (viscobond: "
+    "sqrt(S_t/S_n) = 0.93 of it), wall material chosen so YADE's wall (a sphere of R* = r/2) "
+    "has viscobond's stiffnesses. LAMMPS: bpm/rotational breaks when Fr/Fcr + |Fs|/Fcs + "
+    "|Tt|/Tct + |Tb|/Tcb >= 1 (all four loads summed; viscobond's is the max of the tensile "
+    "and shear stress sums), broken pairs join pair granular (hertz/material, mindlin/force, "
+    "Tsuji damping matched to viscobond's dashpots, limit_damping) and fix wall/gran with the "
+    "same model; its fracture also changes with the MPI decomposition.")
+
+
+def _scenes_dataset(chain, impact, cases, steps):
+    """The chain, impact and where-the-time-goes tables as a Dataset."""
+    obj = lambda v: np.array(v, dtype=object)
+    labels = [r[0] for r in CHAIN_RUNS]
+    step = [_median(r) for r in chain["rounds"]]
+    ref = {d: labels.index(f"viscobond elastic{'' if d else ', c = 0'}") for d in (True, False)}
+    tip = np.array(chain["tip"], float)
+    tip_diff = [abs(tip[k] - tip[ref[bool(r[3])]]) / abs(tip[ref[bool(r[3])]])
+                if math.isinf(r[2]) and math.isfinite(tip[k]) else math.nan
+                for k, r in enumerate(CHAIN_RUNS)]
+    base = step[ref[True]]
+    i_labels = [r[0] for r in IMPACT_RUNS]
+    i_step = [_median(r) for r in impact["rounds"]]
+    samples = len(impact["broken_samples"][0])
+    systems = list(dict.fromkeys(k for *_, c in cases for k in c))
+    per_system = np.array([[c.get(k, 0.0) for k in systems] for *_, c in cases])
+    case_step = np.array([t for _, t, _, _ in cases])
+    sample_steps = np.cumsum(peers.common.chunks(steps["impact"], IMPACT_SAMPLES))
+    return xr.Dataset(
+        {"chain_status": (("chain_run",), obj(chain["status"])),
+         "chain_version": (("chain_run",), obj(chain["version"])),
+         "chain_code": (("chain_run",), obj([r[1] for r in CHAIN_RUNS])),
+         "chain_viscosity": (("chain_run",), np.array([r[2] for r in CHAIN_RUNS]),
+                             {"long_name": "bond viscosity (inf: elastic)", "units": "Pa s"}),
+         "chain_run_counts": (("chain_run",), obj(chain["run_counts"]),
+                              {"long_name": "viscobond: scene.run_counts of the last timed "
+                                            "chunk (how the engine ran it)"}),
+         "chain_damping": (("chain_run",), np.array([r[3] for r in CHAIN_RUNS]),
+                           {"long_name": "Cundall local damping coefficient"}),
+         "chain_step_s": (("chain_run",), np.array(step),
+                          {"long_name": "wall time per step (median chunk; median over "
+                                        "rounds), 1 thread or rank", "units": "s"}),
+         "chain_step_s_rounds": (("chain_run", "round"), np.array(chain["rounds"], float),
+                                 {"long_name": "wall time per step of each round",
+                                  "units": "s"}),
+         "chain_time_over_viscobond": (("chain_run",), np.array([_ratio(t, base) for t in step]),
+                                       {"long_name": "time per step / viscobond elastic's"}),
+         "chain_tip_deflection": (("chain_run",), tip,
+                                  {"long_name": "tip displacement along the load after the "
+                                                "run", "units": "m"}),
+         "chain_tip_relative_difference": (("chain_run",), np.array(tip_diff),
+                                           {"long_name": "|tip - viscobond elastic's (same "
+                                                         "damping)| / viscobond elastic's"}),
+         "impact_status": (("impact_run",), obj(impact["status"])),
+         "impact_version": (("impact_run",), obj(impact["version"])),
+         "impact_threads": (("impact_run",), np.array(impact["threads"], np.int64),
+                            {"long_name": "threads (viscobond, YADE) or MPI ranks (LAMMPS)"}),
+         "impact_viscosity": (("impact_run",), np.array([r[3] for r in IMPACT_RUNS]),
+                              {"long_name": "bond viscosity (inf: elastic)", "units": "Pa s"}),
+         "impact_step_s": (("impact_run",), np.array(i_step),
+                           {"long_name": "wall time per step (the run's chunks summed; "
+                                         "median over rounds)", "units": "s"}),
+         "impact_step_s_rounds": (("impact_run", "round"), np.array(impact["rounds"], float),
+                                  {"long_name": "wall time per step of each round",
+                                   "units": "s"}),
+         "impact_time_over_viscobond": (("impact_run",),
+                                        np.array([_ratio(t, i_step[0]) for t in i_step]),
+                                        {"long_name": "time per step / viscobond 1 thread's"}),
+         "impact_broken": (("impact_run",), np.array(impact["broken"], np.int64),
+                           {"long_name": "bonds broken at the end (-1: not run)"}),
+         "impact_broken_samples": (("impact_run", "sample"),
+                                   np.array(impact["broken_samples"], np.int64),
+                                   {"long_name": "bonds broken by the sample's step"}),
+         "impact_contact_samples": (("impact_run", "sample"),
+                                    np.array(impact["contact_samples"], np.int64),
+                                    {"long_name": "overlapping pairs not bonded (geometry)"}),
+         "impact_wall_contact_samples": (("impact_run", "sample"),
+                                         np.array(impact["wall_contact_samples"], np.int64),
+                                         {"long_name": "particles overlapping the wall"}),
+         "impact_run_counts": (("impact_run",), obj(impact["run_counts"]),
+                               {"long_name": "viscobond: scene.run_counts of the last "
+                                             "timed chunk (how the engine ran it)"}),
+         "impact_kinetic_energy": (("impact_run",), np.array(impact["energy"], float),
+                                   {"long_name": "kinetic energy at the end (LAMMPS: "
+                                                 "full-step velocities)", "units": "J"}),
+         "case_step_s": (("case",), case_step,
+                         {"long_name": "wall time per step of the profiled run (every "
+                                       "system timed, stepped from Python)", "units": "s"}),
+         "case_timed_step_s": (("case",), np.array([t for _, _, t, _ in cases]),
+                               {"long_name": "wall time per step of the timed runs",
+                                "units": "s"}),
+         "case_system_s": (("case", "case_system"), per_system,
+                           {"long_name": "seconds per step in each system", "units": "s"}),
+         "case_share": (("case", "case_system"), per_system / case_step[:, None],
+                        {"long_name": "share of the profiled step's wall time"})},
+        coords={"chain_run": obj(labels), "impact_run": obj(i_labels),
+                "round": np.arange(len(chain["rounds"][0])),
+                "sample": np.arange(samples),
+                "sample_step": ("sample", sample_steps, {"long_name": "steps done"}),
+                "case": obj([c for c, *_ in cases]), "case_system": obj(systems)})
+
+
+def _scenes_attrs(ds, impact, steps, rounds, pair_step, pair_run):
+    """The attrs of the chain, impact and two-sphere results; ``impact`` the
+    dict of :func:`impact_runs` (its viscobond runs' intact flags)."""
+    from viscobond.studies.cantilever import creep_rate
+
+    chain_t = dict(zip(ds.chain_run.values, ds.chain_step_s.values))
+    impact_t = dict(zip(ds.impact_run.values, ds.impact_step_s.values))
+    broken = dict(zip(ds.impact_run.values, ds.impact_broken.values))
+    one, two = int(broken["viscobond 1 thread"]), int(broken["viscobond 2 threads"])
+    flags = [impact["intact"][k] for k, r in enumerate(IMPACT_RUNS)
+             if r[1] == "viscobond" and r[3] == peers.IMPACT["viscosity"]]
+    same = all(f == flags[0] for f in flags if f is not None)
+    static = peers.chain_static_deflection()
+    rate = creep_rate(peers.CHAIN_SPHERES - 1, float(np.linalg.norm(peers.CHAIN_LOAD)),
+                      peers.CHAIN_VISCOSITY, radius=peers.RADIUS,
+                      radius_ratio=peers.BOND_RATIO, young=peers.YOUNG, poisson=peers.POISSON,
+                      density=peers.DENSITY)
+    with np.load(peers.IMPACT_SCENE) as g:
+        particles, bonds = len(g["radius"]), len(g["bond_i"])
+    return dict(
+        rounds=rounds, chain_steps=steps["chain"], chain_dt_s=peers.DT,
+        chain_load_n=float(np.linalg.norm(peers.CHAIN_LOAD)),
+        chain_static_deflection_m=static,
+        chain_creep_estimate_m=static + rate * steps["chain"] * peers.DT,
+        chain_models=CHAIN_MODELS,
+        chain_yade_over_viscobond=_ratio(chain_t["YADE -j1"], chain_t["viscobond elastic"]),
+        chain_lammps_over_viscobond=_ratio(chain_t["LAMMPS 1 rank"],
+                                           chain_t["viscobond elastic"]),
+        impact_steps=steps["impact"], impact_dt_s=peers.IMPACT["dt"],
+        impact_particles=particles, impact_bonds=bonds, impact_models=IMPACT_MODELS,
+        impact_broken_viscobond_1_thread=one, impact_broken_viscobond_2_threads=two,
+        impact_same_bonds_broken_at_1_and_2_threads=int(same),
+        impact_yade_over_viscobond=_ratio(impact_t["YADE -j1"], impact_t["viscobond 1 thread"]),
+        impact_lammps_over_viscobond=_ratio(impact_t["LAMMPS 1 rank"],
+                                            impact_t["viscobond 1 thread"]),
+        impact_broken_viscobond_elastic=int(broken["viscobond elastic"]),
+        impact_viscobond_2_threads_speedup=_ratio(impact_t["viscobond 1 thread"],
+                                                  impact_t["viscobond 2 threads"]),
+        pair_step_s=pair_step, pair_run_overhead_s=pair_run)
 
 
 def _short(system):
@@ -615,6 +1048,62 @@ def _summary(ds):
     print(f"  ratios at {n}^3 ({a['threads']} threads): viscobond / LAMMPS 2 ranks = "
           f"{a['viscobond_over_lammps_2_ranks']:.2f}, / YADE best = "
           f"{a['viscobond_over_yade_best']:.2f}, / numpy = {a['viscobond_over_numpy']:.1f}")
+    _summary_scenes(ds)
+
+
+def _summary_scenes(ds):
+    """Print the chain, impact and where-the-time-goes tables."""
+    a = ds.attrs
+    print(f"  cantilever chain (5 spheres, 4 bonds, end load {a['chain_load_n']:g} N, "
+          f"{a['chain_steps']} steps of {a['chain_dt_s']:g} s, 1 thread / rank, medians of "
+          f"{a['rounds']} interleaved rounds); tip deflection after the run (closed-form "
+          f"static {a['chain_static_deflection_m']:.4g} m, Maxwell creep estimate "
+          f"{a['chain_creep_estimate_m']:.4g} m):")
+    print(f"    {'run':<26}{'us/step':>9}{'x viscobond':>13}{'tip [m]':>13}{'rel. diff':>11}"
+          f"  status")
+    for k in range(ds.sizes["chain_run"]):
+        d = ds.isel(chain_run=k)
+        reference = str(d.chain_code.values) == "viscobond" and math.isinf(d.chain_viscosity)
+        diff = "ref" if reference else f"{float(d.chain_tip_relative_difference):.2g}"
+        print(f"    {str(d.chain_run.values):<26}{1e6 * float(d.chain_step_s):9.2f}"
+              f"{float(d.chain_time_over_viscobond):13.2f}{float(d.chain_tip_deflection):13.6g}"
+              f"{diff:>11}  {d.chain_status.values} {d.chain_version.values}")
+    steps = a["impact_steps"]
+    print(f"  impact ({a['impact_particles']} spheres, {a['impact_bonds']} bonds, wall z = 0, "
+          f"{steps} steps of {a['impact_dt_s']:g} s, medians of {a['rounds']} interleaved "
+          f"rounds); broken bonds and contacts (overlapping unbonded pairs / particles on the "
+          f"wall, by geometry) at steps {', '.join(str(int(v)) for v in ds.sample_step.values)}:")
+    print(f"    {'run':<22}{'us/step':>9}{'x viscobond':>13}{'broken':>8}  {'broken by step':<32}"
+          f"{'contacts':<28}{'wall':<22}{'KE end [J]':>11}  status")
+    for k in range(ds.sizes["impact_run"]):
+        d = ds.isel(impact_run=k)
+        row = lambda v: " ".join(str(int(x)) for x in v.values)
+        print(f"    {str(d.impact_run.values):<22}{1e6 * float(d.impact_step_s):9.1f}"
+              f"{float(d.impact_time_over_viscobond):13.2f}{int(d.impact_broken):8d}  "
+              f"{row(d.impact_broken_samples):<32}{row(d.impact_contact_samples):<28}"
+              f"{row(d.impact_wall_contact_samples):<22}{float(d.impact_kinetic_energy):11.4g}  "
+              f"{d.impact_status.values} {d.impact_version.values}")
+    print(f"    viscobond broke {a['impact_broken_viscobond_1_thread']} bonds at 1 thread, "
+          f"{a['impact_broken_viscobond_2_threads']} at 2 (the same bonds: "
+          f"{'yes' if a['impact_same_bonds_broken_at_1_and_2_threads'] else 'NO'}); 2-thread "
+          f"speed-up x{a['impact_viscobond_2_threads_speedup']:.2f}")
+    print(f"  almost empty pipeline (two free spheres, one bond, 1 thread): "
+          f"{1e6 * a['pair_step_s']:.2f} us/step; run(steps=0) {1e6 * a['pair_run_overhead_s']:.0f}"
+          f" us")
+    print("  where the step goes (one profiled viscobond run per scene, which times each "
+          "system from Python; us per step and share; 'timed': the unprofiled runs above):")
+    for k in range(ds.sizes["case"]):
+        d = ds.isel(case=k)
+        parts = [(_short(str(sy)).replace("BondKinematics + BondForce + BondBreakage",
+                                           "bond pass")
+                  .replace("BondKinematics + BondForce", "bond pass").strip(), float(t), float(f))
+                 for sy, t, f in zip(ds.case_system.values, d.case_system_s.values,
+                                     d.case_share.values) if t > 0]
+        print(f"    {str(d.case.values):<34}timed {1e6 * float(d.case_timed_step_s):9.2f}, "
+              f"profiled {1e6 * float(d.case_step_s):9.2f} us = "
+              + ", ".join(f"{n} {1e6 * t:.2f} ({f:.0%})" for n, t, f in parts))
+    print(f"  models: chain: {a['chain_models']}")
+    print(f"  models: impact: {a['impact_models']}")
 
 
 @style()

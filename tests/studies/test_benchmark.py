@@ -146,3 +146,48 @@ def test_numpy_step_breaks_the_same_bonds():
     for got, want in ((p.velocity, twin.velocity), (p.angular_velocity, twin.angular_velocity),
                       (scene.bonds.force_normal, twin.force_normal)):
         assert benchmark.relative(got, want) <= AGREE
+
+
+def test_smoke_has_the_chain_impact_and_profile_tables(smoke):
+    """The chain, impact and where-the-time-goes tables are in the NetCDF
+    file and the printout; viscobond's rows ran (the peers do not in smoke);
+    the impact broke bonds and made contacts, the same bonds at 1 and 2
+    threads."""
+    out, ds, printed = smoke
+    with xr.open_dataset(out / "benchmark.nc") as nc:
+        assert list(nc.chain_run.values) == [r[0] for r in benchmark.CHAIN_RUNS]
+        assert list(nc.impact_run.values) == [r[0] for r in benchmark.IMPACT_RUNS]
+        for name, code in (("chain", [r[1] for r in benchmark.CHAIN_RUNS]),
+                           ("impact", [r[1] for r in benchmark.IMPACT_RUNS])):
+            status = nc[f"{name}_status"].values
+            step = nc[f"{name}_step_s"].values
+            for s, c, t in zip(status, code, step):
+                if c == "viscobond" and s == "ok":
+                    assert np.isfinite(t) and t > 0
+                else:
+                    assert s != "ok" and np.isnan(t)
+            assert all(s == "not run (smoke)" for s, c in zip(status, code) if c != "viscobond")
+        tip = nc.chain_tip_deflection.sel(chain_run="viscobond elastic")
+        assert 0 < float(tip) < 2 * nc.attrs["chain_static_deflection_m"]
+        one = nc.sel(impact_run="viscobond 1 thread")
+        assert int(one.impact_broken) > 0 and int(one.impact_contact_samples[-1]) > 0
+        assert int(one.impact_wall_contact_samples.max()) > 0
+        assert nc.attrs["impact_same_bonds_broken_at_1_and_2_threads"] == 1
+        if numba.config.NUMBA_NUM_THREADS >= 2:
+            assert (nc.attrs["impact_broken_viscobond_1_thread"]
+                    == nc.attrs["impact_broken_viscobond_2_threads"] == int(one.impact_broken))
+        np.testing.assert_array_equal(nc.sample_step.values[-1], benchmark.IMPACT_STEPS[1])
+        assert nc.case_share.dims == ("case", "case_system")
+        np.testing.assert_allclose(nc.case_share.sum("case_system"), 1.0, rtol=1e-9)
+        cases = list(nc.case.values)
+        assert cases[0].startswith("block") and any(c.startswith("chain") for c in cases)
+        assert any(c.startswith("two spheres") for c in cases)
+        impact = nc.case_system_s.sel(case="impact (1 thread)")
+        systems = [str(s) for s in nc.case_system.values]
+        assert impact.sel(case_system=next(s for s in systems
+                                           if s.startswith("NeighbourSearch"))) > 0
+        assert benchmark.LOOP in systems
+        assert nc.attrs["pair_step_s"] > 0 and nc.attrs["pair_run_overhead_s"] > 0
+    for text in ("cantilever chain", "impact (876 spheres", "almost empty pipeline",
+                 "where the step goes", "viscobond broke"):
+        assert text in printed
