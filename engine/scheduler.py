@@ -7,10 +7,11 @@ One :meth:`Scheduler.run`, exactly::
     k = 0
     while k < steps:
         m = steps to the next event needing Python (at least 0): a Python
-            system firing, the step of a guard check or of a checkpoint
+            system firing, a checkpoint, a guard check with strain or speed bounds
         if compiled and m > 0:
-            stretch(m)                      # engine.stretch: the steps k+1 .. k+m
-            k += m                          # in one call, the same bits
+            stretch(m)                      # engine.stretch: the steps k+1 .. k+m in
+            k += m                          # one call, the same bits; it checks the
+                                            # finite values every guard.every steps
         else:
             k += 1; python_step(k)          # the reference path
         if step % guard.every == 0: guard.check(state)
@@ -19,24 +20,16 @@ One :meth:`Scheduler.run`, exactly::
     for system in plan.active: system.stop(scene)   # also on errors
     if checkpoint: save(checkpoint)
 
-where ``python_step(k)`` is::
-
-    zero every accumulator column (force, torque, ...)
-    for system in plan.active:                # in list order
-        if system.trigger(step, time, dt):
-            system.run(view)
-            if system.restructures and a table changed size:
-                rebuild every view            # e.g. a new neighbour list
-        if system.advances_time:              # the integrator
-            step += 1; time = t0 + (step - s0) dt   # later systems see it
-    if no system advances time: step += 1; time = t0 + (step - s0) dt
-
-and a stretch is that loop, compiled, over the systems' step kernels
-(:meth:`engine.System.step_kernel`). It needs every running system to be
-either compiled with the trigger ``always`` or a Python system whose trigger
-does not fire in the stretch (a Recorder between its samples); a running
-Python system with the trigger ``always``, ``compiled=False`` or
-``profile=True`` leaves every step to ``python_step``.
+where ``python_step(k)`` is one pass of the body of the loop that
+:meth:`engine.Scene.run`'s docstring writes out: zero the accumulators, run in
+list order the systems whose triggers fire (rebuilding the views after a table
+changed size), advance the clock at the integrator. A stretch is that body
+compiled over the systems' step kernels (:meth:`engine.System.step_kernel`) and
+looped. It needs every running system to be either compiled with the trigger
+``always`` or a Python system whose trigger does not fire in the stretch (a
+Recorder between its samples); a running Python system with the trigger
+``always``, ``compiled=False`` or ``profile=True`` leaves every step to
+``python_step``.
 """
 
 from __future__ import annotations

@@ -18,6 +18,7 @@ from viscobond.engine import NonFiniteError, Scene, critical_timestep, default_p
 from viscobond.studies.analysis import bond_stiffness
 from viscobond.studies.stability import light_spheres
 from viscobond.systems.bond_laws import Maxwell
+from viscobond.testing import chain, lattice
 
 
 # -- the exact linearised reference -------------------------------------------------
@@ -56,29 +57,6 @@ def blows_up(make, dt, steps, law=None, seed=0):
 
 
 # -- cases -------------------------------------------------------------------------
-def chain(n=12, axis=(1.0, -0.4, 0.3)):
-    """A clamped chain of touching spheres (radius 1 mm) along an oblique
-    axis, bonds of radius ratio 0.6."""
-    a = np.asarray(axis) / np.linalg.norm(axis)
-    p = Particles()
-    p.add(position=2e-3 * np.arange(n)[:, None] * a + [1e-3, 2e-3, -1e-3], radius=1e-3,
-          density=2500.0)
-    p.fixed_translation[0] = p.fixed_rotation[0] = True
-    b = Bonds.from_pairs(p, [(k, k + 1) for k in range(n - 1)], radius_ratio=0.6, young=1e8,
-                         poisson=0.3)
-    return p, b
-
-
-def lattice(n=3):
-    """A free simple-cubic block of n^3 touching spheres, nearest neighbours
-    bonded (radius ratio 0.5)."""
-    g = np.array([(x, y, z) for x in range(n) for y in range(n) for z in range(n)], float)
-    p = Particles()
-    p.add(position=2e-3 * g, radius=1e-3, density=2500.0)
-    b = Bonds.from_gap(p, 1e-7, radius_ratio=0.5, young=1e8, poisson=0.25)
-    return p, b
-
-
 CASES = {"chain": chain, "lattice": lattice, "rotation": light_spheres}
 
 

@@ -24,6 +24,7 @@ from viscobond.studies.analysis import (
 )
 from viscobond.systems import PointLoad, Recorder
 from viscobond.systems.bond_laws import Maxwell
+from viscobond.testing import excite
 
 STATE = ("position", "velocity", "angular_velocity", "force_normal", "force_tangential",
          "moment_normal", "moment_tangential")
@@ -49,25 +50,6 @@ def bonded_cube(seed, viscosity=np.inf):
                          young=rng.uniform(0.5e8, 2e8, n), poisson=rng.uniform(0.2, 0.35, n),
                          viscosity=viscosity)
     return p, b, rng
-
-
-def excite(p, rng, spin=0.0, axis=(0.3, -0.5, 0.8)):
-    """Random velocities (0.05 m/s, strains ~1e-3) and spins (100 rad/s) with
-    the rigid-body part (momentum, angular momentum) removed, then a rigid
-    rotation at ``spin`` rad/s about ``axis`` through the centre of mass."""
-    m = p.mass
-    centre = m @ p.position / m.sum()
-    r = p.position - centre
-    v = rng.normal(0, 0.05, (len(p), 3))
-    w = rng.normal(0, 100.0, (len(p), 3))
-    v -= m @ v / m.sum()
-    L = m @ np.cross(r, v) + p.inertia @ w
-    inertia = (np.eye(3) * (np.einsum("p,pk,pk->", m, r, r) + p.inertia.sum())
-               - np.einsum("p,pi,pj->ij", m, r, r))
-    omega = np.linalg.solve(inertia, L)
-    omega = spin * np.asarray(axis) / np.linalg.norm(axis) - omega
-    p.velocity = v + np.cross(omega, r)
-    p.angular_velocity = w + omega
 
 
 def run(p, b, law, dt, steps, loads=(), trigger=None, columns=STATE):
