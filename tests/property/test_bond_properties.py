@@ -255,10 +255,14 @@ def objectivity_tolerance(scene, before, spec, dt):
     """Per bond, the round-off bound of its state and of its loads on each
     particle, C eps (1 + X) S, with (all of the unturned scene):
 
-    S_F = rho (|F_n| + |F_t|)_before + K (|v_rel| dt + |r_c| [total strain])
-          + K_K |x_K| + c |v_rel|: the sizes of the terms of the force update,
-          rho = 1 + dt / tau_min bounding the relaxation factor (explicit:
-          |1 - dt / tau|), K the bond's axial plus shear stiffness (with the
+    S_F = rho (|F_n| + |F_t| + K_K |x_K|)_before + K (|v_rel| dt + |r_c|
+          [total strain]) + c |v_rel|: the sizes of the terms of the force update,
+          rho = 1 + dt max(1, G / E) (E / eta [+ E / eta_K + E_K / eta_K]) bounding
+          the factors of the step on the state (explicit Maxwell |1 - dt / tau|;
+          explicit Burgers |1 - a - c| on F and b (= c K_K / K_M) on K_M x_K, in
+          dt k / eta, dt k_K / eta_K, dt k / eta_K of either direction, the
+          tangential rates G / E times the normal ones: larger for a negative
+          Poisson ratio), K the bond's axial plus shear stiffness (with the
           Kelvin arm's), |v_rel| = |v_i| + |v_j| + (|w_i| + |w_j|) |r_c|,
           c the Kelvin-Voigt dashpot, |r_c| for laws whose normal force
           follows the total strain |r_c| - d_init (Elastic, KelvinVoigt);
@@ -270,9 +274,12 @@ def objectivity_tolerance(scene, before, spec, dt):
     C = 16: each result is a chain of floating-point operations (turning
           the inputs, the kinematics' quaternions, T, the re-projection, the
           update, the loads), each within eps of the magnitudes above, whose
-          errors mostly cancel: over 400 random scenes the largest error was
-          0.8 eps (1 + X) S (C = 16 leaves a factor 20; a scene whose spins
-          are left unturned misses by 1e13).
+          errors mostly cancel: hypothesis's search steered to the largest
+          ratio (target()) over 7500 scenes found 1.5 eps (1 + X) S at most
+          (C = 16 leaves a factor 10; a scene whose spins are left unturned
+          misses by 1e13). With rho from the normal rates alone it found
+          11 eps (1 + X) S, on an explicit Burgers bond of Poisson ratio -0.9
+          (G = 4.8 E) and dt E / eta_K = 17.
     Returns (force tolerance per bond, moment tolerance per bond).
     """
     p, b = scene.particles, scene.bonds
@@ -285,21 +292,22 @@ def objectivity_tolerance(scene, before, spec, dt):
     shear = 1 / (2 * (1 + b.poisson))
     k = b.young * (1 + shear) * area / b.length_init
     k_r = b.young * (1 + 2 * shear) * area * b.radius**2 / 4 / b.length_init
-    rates = [b.young / b.viscosity, b.young / (shear * b.viscosity)]
+    rates = [b.young / b.viscosity]
     law = spec.law
     S_F = k * v_rel * dt
+    state = norms(before["force_normal"]) + norms(before["force_tangential"])
     if law.startswith("Burgers"):
         kelvin = b.kelvin_young * (1 + shear) * area / b.length_init
         k = k + kelvin
-        S_F = S_F + kelvin * (norms(before["kelvin_normal"]) + norms(before["kelvin_tangential"]))
-        rates += [b.young / b.kelvin_viscosity, b.kelvin_young / b.kelvin_viscosity,
-                  b.kelvin_young / (shear * b.kelvin_viscosity)]
+        state = state + kelvin * (norms(before["kelvin_normal"])
+                                  + norms(before["kelvin_tangential"]))
+        rates += [b.young / b.kelvin_viscosity, b.kelvin_young / b.kelvin_viscosity]
     if law in ("Elastic", "KelvinVoigt"):
         S_F = S_F + k * rc
     if law == "KelvinVoigt":
         S_F = S_F + b.viscosity * area / b.length_init * v_rel * 2
-    rho = 1 + dt * np.max(rates, axis=0)
-    S_F = S_F + rho * (norms(before["force_normal"]) + norms(before["force_tangential"]))
+    rho = 1 + dt * np.maximum(1, shear) * np.sum(rates, axis=0)
+    S_F = S_F + rho * state
     if "spring_tangential" in before:
         S_F = S_F + norms(before["spring_tangential"])
     S_M = (rho * (norms(before["moment_normal"]) + norms(before["moment_tangential"]))

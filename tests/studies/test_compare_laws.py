@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 import xarray as xr
 from scipy.integrate import quad
-from scipy.linalg import expm as scipy_expm
 
 from viscobond import studies
 import viscobond.systems.bond_laws as bond_laws
@@ -53,15 +52,21 @@ def springs(name):
 
 # -- the closed forms ----------------------------------------------------------------
 @pytest.mark.parametrize("scale", [1e-3, 1.0, 10.0, 30.0])
-def test_expm_matches_scipy(scale):
+def test_expm_matches_mpmath(scale):
     """Random matrices, and stiff stable ones (rates 0.01 ... 10 times the
-    scale in a random orthonormal basis: a fast dashpot next to a slow spring)."""
+    scale in a random orthonormal basis: a fast dashpot next to a slow spring),
+    against mpmath's expm in 50 digits. (scipy's expm was the reference once:
+    on the random 2 x 2 of scale 30 it is 2300 eps off, half the tolerance,
+    where the study's is 100 eps off.) Each of the s squarings of a / 2^s
+    about doubles the relative error: with s <= 10 here, 2^10 eps = 2.3e-13,
+    and the largest error seen is 540 eps, on the stiff 2 x 2 of scale 30."""
     rng = np.random.default_rng(int(scale * 7))
     for n in (2, 4, 6):
         q = np.linalg.qr(rng.normal(0, 1, (n, n)))[0]
         for a in (rng.normal(0, scale, (n, n)),
                   q @ np.diag(-scale * np.logspace(-2, 1, n)) @ q.T):
-            want = scipy_expm(a)
+            with mpmath.workdps(50):
+                want = np.array(mpmath.expm(mpmath.matrix(a.tolist())).tolist(), dtype=float)
             assert np.abs(cl.expm(a) - want).max() <= 1e-12 * np.abs(want).max()
     assert np.array_equal(cl.expm(np.zeros((3, 3))), np.eye(3))
 

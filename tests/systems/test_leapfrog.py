@@ -5,6 +5,23 @@ from viscobond.studies.ballistic import G, exact
 from viscobond.systems import Gravity, Leapfrog, PointLoad, Recorder
 
 
+def round_off(steps, x, v, dt, g=0.0):
+    """A bound on the rounding of ``steps`` leapfrog steps of one coordinate
+    (|x| <= x, |v| <= v), from the kernel's operations: each kick
+    v += (m g) (h / m) rounds by 3 eps/2 |g| dt + eps/2 |v|, and a velocity
+    error made at kick k is carried by every later drift; each drift
+    x += v dt rounds by eps/2 (|x| + |v| dt). So after N steps
+    N eps/2 (x + v dt) + N (N + 1) / 2 dt eps (v / 2 + 3 |g| dt / 2), plus
+    4 eps x for the reference's own rounding (x0 + v0 t + g t^2 / 2). The
+    rounding of x += v dt with a slowly varying v dt repeats from step to
+    step, so the error does grow linearly in N, not as a random walk: the
+    parabola's error after 3500 steps was N eps |x| / 18, 0.6 of the former
+    tolerance (1e-13 times the first run's largest |x|, N eps |x| / 10)."""
+    eps = np.finfo(float).eps
+    return (steps * eps / 2 * (x + v * dt) + steps * (steps + 1) / 2 * dt * eps
+            * (v / 2 + 1.5 * abs(g) * dt) + 4 * eps * x)
+
+
 def test_gravity_parabola_to_round_off(free_particles):
     scene = free_particles(8)
     scene.particles.fixed_rotation[:] = True
@@ -13,12 +30,18 @@ def test_gravity_parabola_to_round_off(free_particles):
     dt = 1e-3
     ds = scene.run(steps=3000, dt=dt)
     ref = exact(x0, v0, ds.time.values)
-    scale = np.abs(ref).max()
-    assert np.abs(ds.position.values - ref).max() <= 1e-13 * scale
+    g = np.abs(G).max()
+    speed = lambda steps: np.abs(v0).max() + g * steps * dt
+    bound = round_off(3000, np.abs(ref).max(), speed(3000), dt, g)
+    assert np.abs(ds.position.values - ref).max() <= bound
     # and the state after the last step, continued in a second run
     scene.run(steps=500, dt=dt)
     ref = exact(x0, v0, [3500 * dt])[0]
-    assert np.abs(scene.particles.position - ref).max() <= 1e-13 * scale
+    bound = round_off(3500, np.abs(ref).max(), speed(3500), dt, g)
+    assert np.abs(scene.particles.position - ref).max() <= bound
+    # not vacuous: far below any error of the scheme (its half-step start
+    # alone, if missed, would be g dt t / 2 ~ 2e-2 m)
+    assert bound < 1e-10
 
 
 def test_fixed_particles_never_move_and_prescribed_ones_keep_velocity(free_particles):
@@ -33,7 +56,10 @@ def test_fixed_particles_never_move_and_prescribed_ones_keep_velocity(free_parti
     scene.run(steps=200, dt=1e-3)
     assert np.all(p.position[0] == x0[0])
     assert np.all(p.velocity[1] == v1) and np.all(p.angular_velocity[1] == w1)
-    np.testing.assert_allclose(p.position[1], x0[1] + 200 * 1e-3 * v1, rtol=0, atol=1e-14)
+    # 200 drifts x += v dt of a prescribed (constant) velocity: round_off's bound
+    bound = round_off(200, max(np.abs(p.position[1]).max(), np.abs(x0[1]).max()),
+                      np.abs(v1).max(), 1e-3)
+    np.testing.assert_allclose(p.position[1], x0[1] + 200 * 1e-3 * v1, rtol=0, atol=bound)
     assert np.all(p.position[2:] != x0[2:])
 
 

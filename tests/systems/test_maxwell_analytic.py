@@ -60,9 +60,14 @@ def rotation(axis, angle):
 
 
 def rotation_minus_identity(axis, angle):
-    """R - I without cancellation: a chord (R - I) r keeps its own precision."""
+    """R - I without cancellation: a chord (R - I) r keeps its own precision.
+
+    1 - cos(angle) is written 2 sin(angle / 2)^2: computed as 1 - cos it loses
+    the digits of cos near 1 (at angle = 2 pi / 720 an error of 1 ulp in cos is
+    3e-12 of 1 - cos), and that error, whatever the libm's rounding of cos, would
+    reach every chord of RigidSpin, hence the increments it leaves."""
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+    return math.sin(angle) * k + 2 * math.sin(angle / 2) ** 2 * k @ k
 
 
 def rel(got, want):
