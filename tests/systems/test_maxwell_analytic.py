@@ -37,9 +37,10 @@ import numpy as np
 import pytest
 
 from viscobond.components import Bonds, Particles
-from viscobond.engine import Scene, System, every
+from viscobond.engine import Scene, every
 from viscobond.systems import BondBreakage, BondForce, BondKinematics, Leapfrog, Recorder
 from viscobond.systems.bond_laws import Maxwell
+from viscobond.testing import RigidSpin, Schedule, rotation
 
 YOUNG = 2.0e8          # Pa
 ETA = 2.0e5            # Pa s: tau_n = eta / E = 1 ms
@@ -52,22 +53,6 @@ EPS = np.finfo(float).eps
 def unit(v):
     v = np.asarray(v, dtype=float)
     return v / np.linalg.norm(v)
-
-
-def rotation(axis, angle):
-    """Rodrigues' rotation matrix about the unit ``axis`` by ``angle``."""
-    return np.eye(3) + rotation_minus_identity(axis, angle)
-
-
-def rotation_minus_identity(axis, angle):
-    """R - I without cancellation: a chord (R - I) r keeps its own precision.
-
-    1 - cos(angle) is written 2 sin(angle / 2)^2: computed as 1 - cos it loses
-    the digits of cos near 1 (at angle = 2 pi / 720 an error of 1 ulp in cos is
-    3e-12 of 1 - cos), and that error, whatever the libm's rounding of cos, would
-    reach every chord of RigidSpin, hence the increments it leaves."""
-    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return math.sin(angle) * k + 2 * math.sin(angle / 2) ** 2 * k @ k
 
 
 def rel(got, want):
@@ -185,64 +170,11 @@ def ramp(z, k, relaxation):
 
 
 # -- drivers: prescribed motion without inertia -------------------------------------
-class Schedule(System):
-    """Replaces the integrator: at the end of step k sets the half-step velocities
-    ``motion(k)`` = (v, w), each (2, 3), and drifts x <- x + v dt, so the state
-    of step k+1 sees exactly those velocities as its increments' velocities."""
-
-    requires = ("particles",)
-    writes = ("particles.position", "particles.velocity", "particles.angular_velocity")
-    advances_time = True
-
-    def __init__(self, motion):
-        super().__init__()
-        self.motion = motion
-
-    def run(self, view):
-        p = view.particles
-        v, w = self.motion(view.step)
-        p.velocity[:] = v
-        p.angular_velocity[:] = w
-        p.position[:] += p.velocity * view.dt
-
-
 def step_then_hold(v, w=None):
     """Motion (v, w) over the first step only (0 -> 1), at rest afterwards."""
     rest = np.zeros((2, 3))
     w = rest if w is None else w
     return Schedule(lambda k: (v, w) if k == 0 else (rest, rest))
-
-
-class RigidSpin(System):
-    """Replaces the integrator with an exact rigid motion of all particles:
-    x(t) = c + V t + R(Omega t) (x(0) - c), w = Omega a, and, as leapfrog's
-    half-step velocities are, the velocity that carried each particle over
-    the step: the chord (x(t + dt) - x(t)) / dt. Every increment of the next
-    step is then round-off (the kinematics treats the chord of a finite
-    rotation exactly)."""
-
-    requires = ("particles",)
-    writes = ("particles.position", "particles.velocity", "particles.angular_velocity")
-    advances_time = True
-
-    def __init__(self, x0, centre, axis, rate, drift):
-        super().__init__()
-        self.x0, self.c, self.axis = np.array(x0), np.asarray(centre), unit(axis)
-        self.rate, self.drift = rate, np.asarray(drift)
-
-    def positions(self, t):
-        R = rotation(self.axis, self.rate * t)
-        return self.c + self.drift * t + (self.x0 - self.c) @ R.T
-
-    def run(self, view):
-        p = view.particles
-        t = (view.step + 1) * view.dt
-        # the chord R(W (t - dt)) (R(W dt) - I) (x0 - c), free of cancellation
-        arm = (self.x0 - self.c) @ rotation(self.axis, self.rate * (t - view.dt)).T
-        chord = arm @ rotation_minus_identity(self.axis, self.rate * view.dt).T
-        p.velocity[:] = self.drift + chord / view.dt
-        p.position[:] = self.positions(t)
-        p.angular_velocity[:] = self.rate * self.axis
 
 
 def record(*columns):
