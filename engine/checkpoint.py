@@ -221,6 +221,9 @@ def _read_table(group, path):
         kind = getattr(kind, part)
     table = kind()
     where = f"{path}: table {group.name}"
+    extras = _loads(_bytes(group["extras"]), f"{where}: extras") if "extras" in group.variables \
+        else {}
+    table.extend(*extras.pop("schema", table.schema))  # columns a law added (Table.extend)
     n = int(attrs["rows"])
     stored = _names(attrs["stored"])
     missing = [c.name for c in table.schema if not c.lazy and c.name not in stored]
@@ -243,8 +246,7 @@ def _read_table(group, path):
     table._data = data
     table.initialised = set(_names(attrs["initialised"]))
     table.version = int(attrs["version"])
-    if "extras" in group.variables:
-        vars(table).update(_loads(_bytes(group["extras"]), f"{where}: extras"))
+    vars(table).update(extras)
     return table
 
 

@@ -8,7 +8,7 @@ import runpy
 import sys
 
 
-def _study(name, out, smoke, threads):
+def _study(name, out, smoke, threads, laws=()):
     from viscobond import studies
 
     if threads:
@@ -18,8 +18,40 @@ def _study(name, out, smoke, threads):
     if name not in studies.STUDIES:
         raise SystemExit(f"viscobond study: unknown study {name!r}; "
                          f"choose from {', '.join(sorted(studies.STUDIES))}")
-    studies.STUDIES[name](out=out, smoke=smoke)
+    if laws and name != "compare-laws":
+        raise SystemExit(f"viscobond study: --law is an option of compare-laws, not of {name}")
+    options = {"laws": [_law(spec) for spec in laws]} if laws else {}
+    studies.STUDIES[name](out=out, smoke=smoke, **options)
     print(f"results in {os.path.abspath(out)}")
+
+
+def _law(spec):
+    """The bond law named by SCRIPT.py:NAME: NAME() from the script (a class
+    called without arguments, or a law object)."""
+    from viscobond.systems.bond_laws import BondLaw
+
+    path, _, name = spec.rpartition(":")
+    if not path or not name:
+        raise SystemExit(f"viscobond study: --law: expected SCRIPT.py:NAME, got {spec!r}")
+    import importlib.util
+    from pathlib import Path
+
+    # imported as a module of its own name: the law's kernels are imported
+    # by name into the generated bond pass
+    module_name = Path(path).stem
+    spec_ = importlib.util.spec_from_file_location(module_name, path)
+    if spec_ is None:
+        raise SystemExit(f"viscobond study: --law: cannot import {path}")
+    module = importlib.util.module_from_spec(spec_)
+    sys.modules[module_name] = module
+    spec_.loader.exec_module(module)
+    if not hasattr(module, name):
+        raise SystemExit(f"viscobond study: --law: {path} defines no {name!r}")
+    law = getattr(module, name)
+    law = law() if isinstance(law, type) else law
+    if not isinstance(law, BondLaw):
+        raise SystemExit(f"viscobond study: --law: {spec} is not a bond law ({law!r})")
+    return law
 
 
 def _scenes_of(script):
@@ -84,6 +116,8 @@ def main(argv=None):
     p.add_argument("--out", default=".", help="output folder (default: current)")
     p.add_argument("--smoke", action="store_true", help="a small size that runs in seconds")
     p.add_argument("--threads", type=int, default=0, help="numba threads")
+    p.add_argument("--law", action="append", default=[], metavar="SCRIPT.py:NAME",
+                   help="compare-laws: add a bond law of your own (repeatable)")
 
     p = sub.add_parser("sweep", help="run a study script's build() over a parameter grid",
                        description="Run build(**params) of STUDY for every case of the grid "
@@ -153,7 +187,7 @@ def main(argv=None):
 
         _study(studies.DEMO, args.out, False, 0)
     elif args.command == "study":
-        _study(args.name, args.out, args.smoke, args.threads)
+        _study(args.name, args.out, args.smoke, args.threads, args.law)
     elif args.command == "sweep":
         import importlib
 

@@ -131,25 +131,33 @@ def compose(kernels, counts, advancing, n_accumulators, n_guarded=0):
     """The compiled stretch function of a composition (generated, cached;
     once per process); arguments as :func:`source`."""
     composition = (tuple(kernels), tuple(counts), tuple(advancing), n_accumulators, n_guarded)
-    if composition in _LOADED:
-        return _LOADED[composition]
-    text = (f"# code fingerprint {fingerprint(kernels)}\n"
-            + source(kernels, counts, advancing, n_accumulators, n_guarded))
+    if composition not in _LOADED:
+        text = source(kernels, counts, advancing, n_accumulators, n_guarded)
+        _LOADED[composition] = generated(text, kernels, "stretch").stretch
+    return _LOADED[composition]
+
+
+def generated(text, kernels, stem):
+    """The module of the generated source ``text`` that calls ``kernels``:
+    with their :func:`fingerprint` prepended, named ``stem_<hash>`` by a hash
+    of itself, written once to :func:`cache_dir` (atomically: concurrent
+    processes write the same text) and imported from there, so that numba's
+    cache keeps its compiled functions across processes."""
+    text = f"# code fingerprint {fingerprint(kernels)}\n" + text
     key = hashlib.sha256(text.encode()).hexdigest()[:20]
+    name = f"_viscobond_{stem}_{key}"
     folder = cache_dir()
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"stretch_{key}.py"
+    path = folder / f"{stem}_{key}.py"
     if not path.exists() or path.read_text() != text:
         part = path.with_suffix(f".{os.getpid()}.part")
         part.write_text(text)
-        os.replace(part, path)  # atomic: concurrent processes write the same text
+        os.replace(part, path)
     # a cached loop that calls a parallel kernel links the threading layer's
     # symbols when loaded: the layer must be up (systems.kernels launches it)
     import viscobond.systems.kernels  # noqa: F401
-    name = f"_viscobond_stretch_{key}"
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     spec.loader.exec_module(module)
-    _LOADED[composition] = module.stretch
-    return module.stretch
+    return module

@@ -23,7 +23,7 @@ a law that is not a law object).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, ClassVar
 
 import numpy as np
@@ -240,6 +240,34 @@ class Table:
                 f"{_suggestion(name, self._columns)}; columns: {', '.join(self._columns)}"
             ) from None
 
+    def extend(self, *columns: Column) -> None:
+        """Add columns to this table's schema (a user's bond law declares the
+        material and state columns it needs: ``bonds.extend(*Zener.columns)``).
+        Rows present take each column's default (none for a lazy column until
+        it is used); a column already in the schema is accepted unchanged
+        only if it is the same definition."""
+        new = []
+        for c in columns:
+            if not isinstance(c, Column):
+                raise TypeError(f"{type(self).__name__}.extend: expected Column objects, got "
+                                f"{c!r}")
+            known = self._columns.get(c.name)
+            if known is not None and not _same(known, c):
+                raise TableError(f"{type(self).__name__}.extend: column {c.name!r} exists as "
+                                 f"{known}, not {c}")
+            if known is None and c not in new:
+                new.append(c)
+        if not new:
+            return
+        self.schema = (*self.schema, *new)  # this table's own schema from here on
+        for c in new:
+            self._columns[c.name] = c
+            if c.default is not None:
+                self.initialised.add(c.name)
+            if not c.lazy:
+                self._data[c.name] = c.empty(len(self))
+        self.version += 1
+
     def set(self, name: str, values) -> None:
         """Overwrite a whole column (validated like :meth:`add`)."""
         a = self._validated(name, values, len(self))
@@ -395,6 +423,12 @@ def _array(where, values) -> np.ndarray:
         return np.asarray(values)
     except ValueError:  # ragged nested lists
         raise TableError(f"{where}: expected an array of rows, got {str(values)[:80]}") from None
+
+
+def _same(a: Column, b: Column) -> bool:
+    """Two column definitions alike (a NaN default equals a NaN default)."""
+    nan = lambda c: isinstance(c.default, float) and c.default != c.default  # noqa: E731
+    return a == b or (nan(a) and nan(b) and replace(a, default=None) == replace(b, default=None))
 
 
 def _suggestion(name, names) -> str:

@@ -295,11 +295,42 @@ def simulate(law, columns, mode, dt, steps, sample, ramp):
     return with_geometry(scene.run(steps=steps + 1, dt=dt, progress=False), particles, bonds)
 
 
+def _named(laws):
+    """(name, law) for laws of a user's: the class name, and the relaxation
+    update where the law has one."""
+    out = []
+    for law in laws:
+        if not isinstance(law, BondLaw):
+            raise TypeError(f"compare_laws.run: laws: expected bond laws, got {law!r}")
+        mode = getattr(law, "relaxation", None)
+        out.append((f"{type(law).__name__}-{mode}" if mode else type(law).__name__, law))
+    return out
+
+
+def _own_model(law, consts):
+    """The :class:`Model` of a user's law (its ``relaxation_modulus``)."""
+    got = law.relaxation_modulus(*consts)
+    return got if isinstance(got, Model) else Model(**{k: (tuple(v) if k in ("weights", "rates")
+                                                          else float(v))
+                                                       for k, v in dict(got).items()})
+
+
 # -- the study ----------------------------------------------------------------------------
-def run(out=".", smoke=False):
+def run(out=".", smoke=False, laws=(), builtin=True):
     """Creep and relaxation of the pair for every law (and relaxation update),
     stacked along ``law``; writes compare_laws.nc and compare_laws.png into
     ``out``, prints the table of errors, returns the Dataset.
+
+    ``laws``: laws of your own to add (after the built-in ones, or alone with
+    ``builtin=False``; ``viscobond study compare-laws --law SCRIPT.py:NAME``).
+    Each gives its closed form as a method ``relaxation_modulus(k, c, k_K,
+    c_K)`` returning the axial relaxation modulus per elongation [N/m] as a
+    :class:`Model` or a dict of its fields (``stiffness``, ``dashpot``,
+    ``weights``, ``rates``), from the module docstring's k, c, k_K, c_K;
+    the creep closed form follows from it, and ``creep_quasi_static`` from
+    an optional ``creep_compliance(t, k, c, k_K, c_K)`` (NaN without). It
+    reads the pair's columns as the built-in laws do (``material``: young,
+    viscosity, the Kelvin arm's where it reads them).
 
     Variables (law, time): creep_elongation (simulated), creep_exact (the
     closed form with inertia), creep_quasi_static (P J(t), no inertia),
@@ -324,15 +355,16 @@ def run(out=".", smoke=False):
     to_bond = lambda modulus: modulus * c["area"] / c["length_init"]  # [Pa] -> [N/m]
     names, rows, attrs = [], [], {}
     clock = _time.perf_counter()
-    for name, law in entries():
+    for name, law in [*(entries() if builtin else []), *_named(laws)]:
         base = type(law).__name__
-        if base not in LAWS:
+        own = hasattr(law, "relaxation_modulus")
+        if base not in LAWS and not own:
             print(f"compare-laws: no closed form for {base}; left out")
             continue
         columns = material(law)
         consts = (c["k"], *(to_bond(columns[name]) for name in
                             ("viscosity", "kelvin_young", "kelvin_viscosity")))
-        law_model = model(base, *consts)
+        law_model = _own_model(law, consts) if own else model(base, *consts)
         creep_ds, relax_ds = (simulate(law, columns, mode, dt, steps, sample, ramp_steps)
                               for mode in ("creep", "relaxation"))
         t = creep_ds.time.values
@@ -343,7 +375,9 @@ def run(out=".", smoke=False):
             "position": creep_ds.position.values,
             "creep_elongation": elongation,
             "creep_exact": creep(law_model, c["mass"], load, t),
-            "creep_quasi_static": load * compliance(base, t, *consts),
+            "creep_quasi_static": load * (
+                np.asarray(law.creep_compliance(t, *consts)) if hasattr(law, "creep_compliance")
+                else np.full_like(t, np.nan) if own else compliance(base, t, *consts)),
             "relaxation_force": force,
             "relaxation_exact": relaxation(law_model, x0, ramp, t),
             "columns": columns,

@@ -47,6 +47,7 @@ class BondForce(System):
     def skip_reason(self, tables):
         reason = super().skip_reason(tables)
         if reason is None:
+            tables["bonds"].extend(*self.law.columns)
             self.law.check(tables["bonds"])
         return reason
 

@@ -1,4 +1,4 @@
-"""BondStep: BondKinematics, BondForce(Maxwell) and BondBreakage fused into one pass."""
+"""BondStep: BondKinematics, BondForce(law) and BondBreakage fused into one pass."""
 
 from __future__ import annotations
 
@@ -6,11 +6,9 @@ import numba
 import numpy as np
 
 from viscobond.engine.system import System
-from viscobond.systems.bond_laws.maxwell import Maxwell
+from viscobond.systems.bond_laws.base import coefficient_count
 from viscobond.systems.kernels.bond_kinematics import bond_lengths
-from viscobond.systems.kernels.bond_laws.maxwell import COEFFICIENTS
-from viscobond.systems.kernels.bond_step import (CHUNK, ROWS, STRIDE, colour_blocks, maxwell_pass,
-                                                 morton_codes)
+from viscobond.systems.kernels.bond_step import CHUNK, STRIDE, colour_blocks, law_pass, morton_codes
 
 #: bonds per block of the parallel pass
 BLOCK = 256
@@ -21,13 +19,13 @@ LOCAL_COLOURS = 12
 #: workers (each with its chunk scratch) per thread of the parallel pass: numba's
 #: scheduler spreads a prange of a few times the threads evenly, not one of 2
 WORKERS_PER_THREAD = 2
-#: the bond columns the law's per-bond coefficients are made of
-MATERIAL = ("radius", "young", "poisson", "viscosity", "length_init")
 
 
 class BondStep(System):
-    """The plan's fusion of ``BondKinematics()``, ``BondForce(Maxwell(...))``
-    and, when it follows, ``BondBreakage()``: users never build it, the plan
+    """The plan's fusion of ``BondKinematics()``, ``BondForce(law)`` (any law
+    with a per-bond kernel, :class:`systems.bond_laws.BondKernel`: every
+    built-in law, and a user's that declares one) and, when it follows,
+    ``BondBreakage()``: users never build it, the plan
     puts it in their place when nothing else running reads the kinematics'
     work columns (length, frame_rotation, increment_*), which it then never
     writes. Same formulas through the same per-bond kernel functions, one
@@ -48,7 +46,9 @@ class BondStep(System):
     table itself, and every record, stay in the user's order. Scenes of fewer
     than :data:`PARALLEL_MIN` bonds run serially as one block, in table order.
 
-    Vectorised: each block is cut into chunks of CHUNK (128) intact bonds
+    Vectorised (systems.kernels.bond_step.law_pass: the pass generated for
+    the law's kernel, its apply inlined): each block is cut into chunks of
+    CHUNK (128) intact bonds
     whose inputs are gathered into per-thread scratch rows; one loop without
     branches or calls then updates the whole chunk, which LLVM compiles to
     SIMD instructions (exact IEEE operations, no fast-math: the same bits as
@@ -61,11 +61,11 @@ class BondStep(System):
     columns with unsigned indices: no run-time overlap or negative-index
     checks in the loops.
 
-    The law's per-bond coefficients (relaxation factors and stiffnesses over
-    dt: systems.kernels.bond_laws.maxwell.maxwell_coefficients, the same
-    arithmetic as the unfused law) are computed once per run() call and again
-    whenever the step size changes, or every step if another running system
-    writes one of the bond columns they come from (:data:`MATERIAL`).
+    The law's per-bond coefficients (for Maxwell the relaxation factors and
+    stiffnesses over dt: the kernel's ``coefficients``, the same arithmetic
+    as the unfused law) are computed once per run() call and again whenever
+    the step size changes, or every step if another running system writes
+    one of the bond columns they come from (the kernel's ``material``).
     """
 
     requires = ("particles", "bonds")
@@ -86,8 +86,9 @@ class BondStep(System):
 
     @staticmethod
     def fusable(kinematics, force) -> bool:
-        """Whether the pair BondKinematics, BondForce(law) has a fused pass."""
-        return isinstance(force.law, Maxwell)
+        """Whether the pair BondKinematics, BondForce(law) has a fused pass:
+        whether the law has a per-bond kernel."""
+        return force.law.kernel is not None
 
     def fuse(self, following):
         from viscobond.systems.bond_breakage import BondBreakage
@@ -118,11 +119,18 @@ class BondStep(System):
         self._blocks = (visit, block, order, start, np.empty((len(colour), 2), dtype=np.int64),
                         np.zeros(n, dtype=np.bool_))
         others = [s for s in plan.active if s is not self] if plan is not None else []
-        varying = any(w in {f"bonds.{c}" for c in MATERIAL} for s in others for w in s.writes)
-        # the coefficients, the span they were made for (NaN: none yet), whether
-        # another system changes their columns
-        self._coefficients = [np.empty((n, len(COEFFICIENTS))), np.full(1, np.nan), varying]
-        self._scratch = _scratch(_workers(self._threads(n)))
+        kernel = self.law.kernel
+        material = {f"bonds.{c}" for c in kernel.material}
+        varying = any(w in material for s in others for w in s.writes)
+        count = coefficient_count(self.law)
+        self._pass = law_pass(kernel, len(self.law.kernel_options()), count)
+        uniform = not varying and all(_uniform(getattr(b, c)) for c in kernel.material)
+        # the coefficients (one row for all when the material is uniform), the
+        # span they were made for (NaN: none yet), whether another system
+        # changes their columns
+        self._coefficients = [np.empty((1 if uniform else n) * count),
+                              0 if uniform else count, np.full(1, np.nan), varying]
+        self._scratch = _scratch(_workers(self._threads(n)), self._pass.ROWS)
 
     def _threads(self, n_bonds):
         """Threads of the pass: numba's, unless the bonds make one block."""
@@ -150,19 +158,21 @@ class BondStep(System):
         visit, block, order, start, status, broke = self._blocks
         law = self.law
         breakage = self.breakage is not None
-        coefficients, at, varying = self._coefficients
+        coefficients, stride, at, varying = self._coefficients
         threads = self._threads(len(b.i))
         workers = _workers(threads)
         if len(self._scratch[1]) != workers:  # numba.set_num_threads changed since start
-            self._scratch = _scratch(workers)
-        return maxwell_pass, (
-            threads > 1, p.position, p.velocity, p.angular_velocity, p.force, p.torque, b.i, b.j,
-            b.radius, b.young, b.poisson, b.viscosity, b.length_init, law._mode,
-            law.relax_moments, coefficients, at, varying, b.sigma_max if breakage else b.radius,
-            b.tau_max if breakage else b.radius, b.intact, b.intact if breakage else broke, broke,
-            b.broken_time if breakage else coefficients[:, 0], b.normal, b.force_normal,
-            b.force_tangential, b.moment_normal, b.moment_tangential, breakage, visit, block,
-            order, start, status, *self._scratch)
+            self._scratch = _scratch(workers, self._pass.ROWS)
+        kernel = self._pass.law_pass_parallel if threads > 1 else self._pass.law_pass
+        flat = lambda a: a.reshape(-1)  # noqa: E731  (the kernel indexes (n, 3) columns flat)
+        return kernel, (
+            flat(p.position), flat(p.velocity), flat(p.angular_velocity), flat(p.force),
+            flat(p.torque), b.i, b.j, b.radius, *(getattr(b, c) for c in law.kernel.material),
+            *law.kernel_options(), coefficients, stride, at, varying,
+            b.sigma_max if breakage else b.radius, b.tau_max if breakage else b.radius, b.intact,
+            b.intact if breakage else broke, broke, b.broken_time if breakage else coefficients,
+            flat(b.normal), *(flat(getattr(b, c.split(".")[1])) for c in law.state), breakage,
+            visit, block, order, start, status, *self._scratch)
 
     def kernel_failed(self, view, status):
         b = view.bonds
@@ -173,11 +183,16 @@ class BondStep(System):
         return " + ".join(repr(s) for s in self.members)
 
 
+def _uniform(column):
+    """Whether every bond has the same value (NaN never does)."""
+    return len(column) == 0 or bool(np.all(column == column[0]))
+
+
 def _workers(threads):
     """Workers (chunk scratch sets) of the pass on ``threads`` threads."""
     return WORKERS_PER_THREAD * threads if threads > 1 else 1
 
 
-def _scratch(workers):
-    """The chunks' scratch of the fused kernel, one set per worker (thread)."""
-    return np.zeros((workers, ROWS * STRIDE)), np.zeros((workers, CHUNK), dtype=np.int64)
+def _scratch(workers, rows):
+    """The chunks' scratch of the fused kernel (``rows`` rows), one set per worker (thread)."""
+    return np.zeros((workers, rows * STRIDE)), np.zeros((workers, CHUNK), dtype=np.int64)

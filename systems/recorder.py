@@ -28,7 +28,8 @@ def _resolve(name: str) -> str:
         raise ValueError(
             f"Recorder: column {name!r} is "
             + (f"in both {' and '.join(owners)}; write {owners[0]}.{name}" if owners
-               else "in neither particles nor bonds (wall columns read walls.NAME)")
+               else "in neither particles nor bonds (wall columns read walls.NAME, columns a "
+                    "law adds to the bonds bonds.NAME)")
         )
     return f"{owners[0]}.{name}"
 

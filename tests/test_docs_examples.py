@@ -121,9 +121,19 @@ def check_drag(out, tmp_path):
     assert exact < 0 and abs(v / exact - 1) < 1e-4
 
 
+def check_zener(out, tmp_path):
+    """The user's Zener law passes the law contract (fused bit for bit) and
+    meets its closed-form relaxation (exponential update: exact for the
+    ramp's constant velocity, so round-off) and creep (leapfrog's O(dt^2)
+    with the sphere's inertia, 5e-7 measured at dt = tau / 8000) within 1e-6."""
+    assert "fused: strong bit for bit" in out
+    creep, relax = numbers(r"Zener-exponential: creep error {}, relaxation error {}", out)
+    assert creep < 1e-6 and relax < 1e-12
+
+
 CHECKS = {"chain": check_chain, "drag": check_drag, "compression": check_compression,
           "impact": check_impact,
-          "compare_laws": check_compare_laws, "sweep": check_sweep}
+          "compare_laws": check_compare_laws, "sweep": check_sweep, "zener": check_zener}
 
 
 def test_every_example_has_a_check_and_a_page():

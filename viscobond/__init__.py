@@ -34,7 +34,8 @@ from viscobond.engine import (CheckpointError, Column, CriticalStep, Guard, NonF
 from viscobond.systems import (BondBreakage, BondForce, BondKinematics, ContactForce, Gravity,
                                Leapfrog, LocalDamping, NeighbourSearch, PointLoad, Recorder,
                                WallMotion)
-from viscobond.systems.bond_laws import BondLaw, Burgers, Elastic, KelvinVoigt, Maxwell
+from viscobond.systems.bond_laws import (BondKernel, BondLaw, Burgers, Elastic, KelvinVoigt,
+                                         Maxwell)
 from viscobond.systems.contact_laws import ContactLaw, HertzMindlin, LinearSpringDashpot
 
 __version__ = "0.1.0"
@@ -51,7 +52,7 @@ _LAZY = {
 }
 
 __all__ = [
-    "BondBreakage", "BondForce", "BondKinematics", "BondLaw", "Bonds", "Burgers",
+    "BondBreakage", "BondForce", "BondKernel", "BondKinematics", "BondLaw", "Bonds", "Burgers",
     "CheckpointError", "Column", "ContactForce", "ContactLaw", "Contacts", "CriticalStep",
     "Elastic", "Gravity", "Guard", "HertzMindlin", "KelvinVoigt", "Leapfrog",
     "LinearSpringDashpot", "LocalDamping", "Maxwell", "NeighbourSearch", "NonFiniteError",

@@ -45,14 +45,20 @@ engine's own pipeline (``BondKinematics``, ``BondForce(law)``, ``Leapfrog``):
     dashpot's work left in the limit is below 1e-3 of the band.
 ``"fused"``
     Where the plan fuses the law's BondKinematics + BondForce (+ BondBreakage)
-    into one pass (systems.bond_step.BondStep: today Maxwell and its
-    subclasses): a jittered block of 4^3 spheres run fused and unfused (a
-    Recorder of ``increment_normal`` blocks the fusion), 300 steps: with
-    strengths never reached the same bits in every particle and state
-    column; with bonds breaking, the same bonds break and the states agree
-    to 1e-12 of their largest values. Skipped (and reported) where the plan
-    does not fuse. (A Maxwell subclass is fused on Maxwell's own kernel:
-    an ``update`` it overrides runs only unfused, which this check shows.)
+    into one pass (systems.bond_step.BondStep: every law with a ``kernel``):
+    a jittered block of 4^3 spheres run fused and unfused (a Recorder of
+    ``increment_normal`` blocks the fusion), 300 steps: with strengths
+    never reached the same bits in every particle and state column; with
+    bonds breaking, the same bonds break and the states agree to 1e-12 of
+    their largest values, or to 10 times the law's own round-off
+    sensitivity where that is larger: the difference between two unfused
+    runs whose positions differ by one ulp (the fused pass withholds a
+    breaking bond's loads, the unfused pipeline adds and then subtracts
+    them: a round-off difference at each break, which a law whose force
+    follows the total strain, such as Elastic's F_n, amplifies by
+    d / (d - d_init)). Skipped (and reported) where the plan does not
+    fuse. (A Maxwell subclass is fused on Maxwell's own kernel: an
+    ``update`` it overrides runs only unfused, which this check shows.)
 ``"timestep"``
     On a clamped oblique chain of 12 spheres and a free 3 x 3 x 3 lattice
     (those of tests/engine/test_timestep.py), excited with small random
@@ -451,12 +457,18 @@ def _state_names(law):
     return tuple(c.split(".", 1)[1] for c in law.state)
 
 
+def _qualified(law, columns):
+    """The law's state columns named with their table: a column the law adds
+    (``law.columns``) is in no class schema, which plain names look up."""
+    return tuple(f"bonds.{c}" if f"bonds.{c}" in law.state else c for c in columns)
+
+
 def _run(p, b, law, dt, steps, columns, loads=()):
     from viscobond.engine import default_pipeline
     from viscobond.systems import Recorder
 
     scene = Scene(p, b)
-    recorder = Recorder(every(1), *columns)
+    recorder = Recorder(every(1), *_qualified(law, columns))
     scene.pipeline = default_pipeline(scene, law=law, loads=loads, recorders=[recorder])
     return scene.run(steps=steps, dt=dt, progress=False)
 
@@ -585,7 +597,7 @@ def _check_objectivity(law, typical, elastic, report):
                                        drift=(0.01, 0.0, -0.02))
                 scene = Scene(p, b)  # a new scene on the same tables: step 0 sees no increment
                 scene.pipeline = [BondKinematics(), BondForce(law),
-                                  Recorder(every(1), *names, "normal"), driver]
+                                  Recorder(every(1), *_qualified(law, names), "normal"), driver]
                 runs[motion] = (scene.run(steps=steps + 1, dt=dt, progress=False), driver)
             held, spun, spin = runs["held"][0], runs["spun"][0], runs["spun"][1]
             where = f"{geometry} pair, {kind} material"
@@ -706,9 +718,12 @@ def _fused_scene(law, typical, fuse, strong):
     return scene, fused, dt
 
 
-def _fused_run(law, typical, fuse, strong, steps=300):
-    """(whether the plan fused, the final particle and state columns)."""
+def _fused_run(law, typical, fuse, strong, steps=300, nudge=False):
+    """(whether the plan fused, the final particle and state columns);
+    ``nudge``: the positions first scaled by 1 + 2^-52 (one ulp)."""
     scene, fused, dt = _fused_scene(law, typical, fuse, strong)
+    if nudge:
+        scene.particles.position = scene.particles.position * (1.0 + 2.0**-52)
     scene.run(steps=steps, dt=dt, progress=False)
     p, b = scene.particles, scene.bonds
     out = {c: np.array(getattr(p, c)) for c in ("position", "velocity", "angular_velocity")}
@@ -736,17 +751,27 @@ def _check_fused(law, typical, report):
     _require(np.array_equal(a["intact"], c["intact"]), law, "fused",
              f"the fused pass broke {int((~a['intact']).sum())} bonds, the unfused pipeline "
              f"{broken} ({int((a['intact'] != c['intact']).sum())} differ)")
-    errs = {}
+    _, r = _fused_run(law, typical, fuse=False, strong=False, nudge=True)
+
+    def error(x, name):
+        scale = np.abs(c[name]).max()
+        return float(np.abs(x[name] - c[name]).max() / scale) if scale > 0 else 0.0
+
+    errs, sensitivity = {}, {}
+    same = np.array_equal(r["intact"], c["intact"])
     for name in a:
         if name == "intact":
             continue
-        scale = np.abs(c[name]).max()
-        errs[name] = float(np.abs(a[name] - c[name]).max() / scale) if scale > 0 else 0.0
-        _require(errs[name] <= 1e-12, law, "fused", f"with bonds breaking, {name} of the fused "
+        errs[name] = error(a, name)
+        sensitivity[name] = error(r, name) if same else 0.0
+        bound = max(1e-12, 10 * sensitivity[name])
+        _require(errs[name] <= bound, law, "fused", f"with bonds breaking, {name} of the fused "
                  f"pass differs from the unfused pipeline's by {errs[name]:.3g} of its largest "
-                 f"value (tolerance 1e-12)")
+                 f"value (tolerance {bound:.3g}: 1e-12, or 10 times the "
+                 f"{sensitivity[name]:.3g} that a one-ulp nudge of the positions makes)")
     report.measured["fused"] = {"strong": "bit for bit", "broken bonds": broken,
-                                "breaking max error": max(errs.values())}
+                                "breaking max error": max(errs.values()),
+                                "one-ulp sensitivity": max(sensitivity.values())}
 
 
 def blows_up(make, law, dt, steps=1500, seed=0):

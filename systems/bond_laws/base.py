@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Callable, NamedTuple
+
 import numpy as np
 
 from viscobond.engine.timestep import Relaxing
@@ -21,26 +23,87 @@ RELAXATION = {"explicit": 0, "exponential": 1}
 MAXWELL_RELAXATION = {**RELAXATION, "trapezoidal": 2}
 
 
+class BondKernel(NamedTuple):
+    """A bond law's per-bond update, as the fused bond pass
+    (:class:`systems.bond_step.BondStep`) and the law's unfused update call it.
+
+    coefficients : numba function ``(*material, dt, *options) -> tuple of floats``
+        one bond's update coefficients over a step of dt, from its
+        ``material`` columns (scalars) and the law's :meth:`BondLaw.kernel_options`;
+        computed once per step size, not per step (so put every division,
+        exp and branch of the law here)
+    apply : numba function ``(n, dist, state, increments, c) -> state``
+        the update of one bond on register tuples: ``n`` the current unit
+        normal (3-tuple), ``dist`` the centre distance [m], ``state`` the
+        law's state vectors (3-tuples, in the order of ``law.state``) carried
+        with the bond frame (T v, re-projected onto n or off it as ``along``
+        says), ``increments`` (dd_n, dd_t, dphi_n, dphi_t) of the step, ``c``
+        the tuple of coefficients; returns the new state vectors, the first
+        four being the loads on particle i (F_n, F_t, M_n, M_t). Make it
+        branch-free and call-free (inline helpers) and the pass vectorises it.
+    material : tuple of str
+        the bond columns ``coefficients`` takes, in order (names without ``bonds.``)
+    along : tuple of bool or None
+        per state vector of ``law.state``: carried along n (True: normal), in
+        the plane normal to it (False: tangential), or not read at all (None:
+        a state the update only writes, such as Elastic's F_n; apply gets
+        zeros for it)
+    """
+
+    coefficients: Callable
+    apply: Callable
+    material: tuple
+    along: tuple
+
+
 class BondLaw:
-    """A bond law: options only, plus a numba kernel that :meth:`update` calls.
+    """A bond law: options only, plus its numba kernels.
 
     Subclasses set ``reads`` (the columns the kernel reads) and ``state`` (the
-    columns it writes), implement ``update(view) -> int``, which advances every
-    intact bond over ``view.last_dt`` (the span of the step's increments) and
-    returns the first bond gone non-finite, or -1, and list their options in
-    ``options``.
+    columns it writes, the loads ``STATE`` first), list their options in
+    ``options``, and give their update either as ``kernel``, a
+    :class:`BondKernel` (the law then runs in the fused, vectorised, parallel
+    bond pass, and :meth:`update` runs the same kernel unfused), or by
+    overriding ``update(view) -> int``, which advances every intact bond over
+    ``view.last_dt`` (the span of the step's increments) and returns the first
+    bond gone non-finite, or -1 (the law then never fuses). A law with a
+    kernel passes its options to it through :meth:`kernel_options`. State
+    and material columns the Bonds table lacks are declared in ``columns``.
     """
 
     reads: tuple[str, ...] = ()
     state: tuple[str, ...] = STATE
     options: tuple[str, ...] = ()
+    #: columns the law adds to the Bonds table (engine.table.Column: its own
+    #: material and state; added when the plan first meets the table, or by
+    #: ``bonds.extend(*law.columns)`` to set them before)
+    columns: tuple = ()
+    #: the per-bond update (None: the law overrides update and is never fused)
+    kernel: BondKernel | None = None
 
     def __init__(self):
         """A law without options takes none (``Elastic(relaxation=...)`` is
         a TypeError naming the keyword)."""
 
+    def kernel_options(self) -> tuple:
+        """The scalars (ints, floats, bools) ``kernel.coefficients`` takes after dt."""
+        return ()
+
     def update(self, view) -> int:
-        raise NotImplementedError
+        """The unfused update: ``kernel`` over the kinematics' work columns."""
+        if self.kernel is None:
+            raise NotImplementedError(f"{type(self).__name__}: a bond law defines kernel or "
+                                      f"update")
+        from viscobond.systems.kernels.bond_step import law_pass
+
+        k, b = self.kernel, view.bonds
+        options = self.kernel_options()
+        module = law_pass(k, len(options), coefficient_count(self))
+        return module.law_update(
+            view.particles.position, b.i, b.j, b.intact, b.normal, b.frame_rotation,
+            b.increment_normal, b.increment_tangential, b.increment_twist, b.increment_bend,
+            *(getattr(b, name) for name in k.material), *options, view.last_dt,
+            *(getattr(b, c.split(".")[1]) for c in self.state))
 
     def check(self, bonds) -> None:
         """Raise ValueError for bond data the law cannot use (before step 0)."""
@@ -69,6 +132,17 @@ class BondLaw:
     def __repr__(self):
         args = ", ".join(f"{k}={v!r}" for k, v in self.parameters().items())
         return f"{type(self).__name__}({args})"
+
+
+def coefficient_count(law) -> int:
+    """How many coefficients ``law.kernel.coefficients`` returns (evaluated
+    once on unit inputs; ValueError if the kernel and ``law.state`` disagree)."""
+    k = law.kernel
+    if len(k.along) != len(law.state) or tuple(law.state[:4]) != STATE:
+        raise ValueError(f"{type(law).__name__}.kernel: along has {len(k.along)} entries for "
+                         f"the {len(law.state)} state columns {law.state} (the loads {STATE} "
+                         f"first)")
+    return len(k.coefficients(*(1.0,) * len(k.material), 1.0, *law.kernel_options()))
 
 
 def relaxation_mode(law: str, value: str, modes: dict = RELAXATION) -> int:

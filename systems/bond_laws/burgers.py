@@ -5,14 +5,23 @@ from __future__ import annotations
 import numpy as np
 
 from viscobond.engine.pipeline import flag
-from viscobond.systems.bond_laws.base import (KINEMATICS, MATERIAL, STATE, BondLaw,
+from viscobond.systems.bond_laws.base import (KINEMATICS, MATERIAL, STATE, BondKernel, BondLaw,
                                               explicit_relaxation, relaxation_mode)
-from viscobond.systems.kernels.bond_laws.burgers import burgers
+from viscobond.systems.kernels.bond_laws.burgers import (burgers, burgers_coefficients,
+                                                         burgers_moment_coefficients,
+                                                         burgers_moment_state, burgers_state)
 
 #: The Kelvin arm's deformations (the state beyond STATE), and its rotations
 #: with ``relax_moments``.
 KELVIN = ("bonds.kelvin_normal", "bonds.kelvin_tangential")
 KELVIN_MOMENTS = ("bonds.kelvin_twist", "bonds.kelvin_bend")
+#: the coefficients' columns
+_MATERIAL = ("radius", "young", "poisson", "viscosity", "kelvin_young", "kelvin_viscosity",
+             "length_init")
+#: the per-bond updates: elastic moments, and moments relaxing (relax_moments)
+KERNEL = BondKernel(burgers_coefficients, burgers_state, _MATERIAL, (True, False) * 3)
+MOMENT_KERNEL = BondKernel(burgers_moment_coefficients, burgers_moment_state, _MATERIAL,
+                           (True, False) * 4)
 #: (0, 3) stand-ins for the Kelvin rotations the kernel does not read
 _NO_ROTATION = np.zeros((0, 3))
 
@@ -147,7 +156,15 @@ class Burgers(BondLaw):
         rt = fast_rate(G, bonds.viscosity, bonds.kelvin_young * shear, bonds.kelvin_viscosity)
         return (explicit_relaxation(bonds, rn, rt, self.relax_moments, known=False),)
 
+    @property
+    def kernel(self):
+        return MOMENT_KERNEL if self.relax_moments else KERNEL
+
+    def kernel_options(self):
+        return (self._mode,)
+
     def update(self, view) -> int:
+        """The hand-written unfused kernel (the reference the fused pass is checked against)."""
         b = view.bonds
         if self.relax_moments:
             twist, bend = b.kelvin_twist, b.kelvin_bend

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
-from viscobond.systems.bond_laws.base import KINEMATICS, MATERIAL, STATE, BondLaw
-from viscobond.systems.kernels.bond_laws.elastic import elastic
+from viscobond.systems.bond_laws.base import KINEMATICS, MATERIAL, STATE, BondKernel, BondLaw
+from viscobond.systems.kernels.bond_laws.elastic import elastic, elastic_coefficients, elastic_state
 
 #: Columns of the two laws of systems/kernels/bond_laws/elastic.py.
 READS = (*MATERIAL, "bonds.distance_init", "bonds.viscosity", "bonds.i", "bonds.j",
          "particles.position", *KINEMATICS)
 WRITES = (*STATE, "bonds.spring_tangential")
+#: the per-bond update of both (the dashpot an option)
+KERNEL = BondKernel(elastic_coefficients, elastic_state,
+                    ("radius", "young", "poisson", "viscosity", "length_init", "distance_init"),
+                    (None, None, True, False, False))
 
 
 class Elastic(BondLaw):
@@ -37,6 +41,10 @@ class Elastic(BondLaw):
 
     reads = READS
     state = WRITES
+    kernel = KERNEL
+
+    def kernel_options(self):
+        return (False,)
 
     def update(self, view) -> int:
         return update(view, False)

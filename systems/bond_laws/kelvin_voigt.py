@@ -6,7 +6,7 @@ import numpy as np
 
 from viscobond.engine.timestep import Dashpot
 from viscobond.systems.bond_laws.base import BondLaw
-from viscobond.systems.bond_laws.elastic import READS, WRITES, update
+from viscobond.systems.bond_laws.elastic import KERNEL, READS, WRITES, update
 
 
 class KelvinVoigt(BondLaw):
@@ -35,6 +35,10 @@ class KelvinVoigt(BondLaw):
 
     reads = READS
     state = WRITES
+    kernel = KERNEL
+
+    def kernel_options(self):
+        return (True,)
 
     def timestep_limits(self, bonds):
         """The dashpot eta A / L_init on the half-step velocity."""

@@ -9,11 +9,12 @@ from viscobond.systems.bond_laws.base import (
     KINEMATICS,
     MATERIAL,
     MAXWELL_RELAXATION,
+    BondKernel,
     BondLaw,
     explicit_relaxation,
     relaxation_mode,
 )
-from viscobond.systems.kernels.bond_laws.maxwell import maxwell
+from viscobond.systems.kernels.bond_laws.maxwell import maxwell, maxwell_coefficients, maxwell_state
 
 
 class Maxwell(BondLaw):
@@ -53,6 +54,9 @@ class Maxwell(BondLaw):
 
     reads = (*MATERIAL, "bonds.viscosity", *KINEMATICS)
     options = ("relaxation", "relax_moments")
+    kernel = BondKernel(maxwell_coefficients, maxwell_state,
+                        ("radius", "young", "poisson", "viscosity", "length_init"),
+                        (True, False, True, False))
 
     def __init__(self, relaxation: str = "explicit", relax_moments: bool = False):
         self._mode = relaxation_mode("Maxwell", relaxation, MAXWELL_RELAXATION)
@@ -69,7 +73,11 @@ class Maxwell(BondLaw):
             return (explicit_relaxation(bonds, E / bonds.viscosity, G / bonds.viscosity,
                                         self.relax_moments),)
 
+    def kernel_options(self):
+        return self._mode, self.relax_moments
+
     def update(self, view) -> int:
+        """The hand-written unfused kernel (the reference the fused pass is checked against)."""
         b = view.bonds
         return maxwell(b.radius, b.young, b.poisson, b.viscosity, b.length_init, b.intact,
                        b.normal, b.frame_rotation, b.increment_normal, b.increment_tangential,

@@ -1,17 +1,14 @@
-"""Kernels of systems/bond_step.py: the fused, parallel Maxwell bond step and the
-block colouring that makes its force accumulation race-free and deterministic."""
+"""Kernels of systems/bond_step.py: the fused, parallel bond pass of any bond
+law with a per-bond kernel (:class:`systems.bond_laws.BondKernel`), generated
+once per kernel, and the block colouring that makes its force accumulation
+race-free and deterministic."""
 
 from __future__ import annotations
 
 import numba
 import numpy as np
 
-from viscobond.systems.kernels.bond_breakage import breaks
-from viscobond.systems.kernels.bond_force import loads
-from viscobond.systems.kernels.bond_kinematics import motion
-from viscobond.systems.kernels.bond_laws.common import finite
-from viscobond.systems.kernels.bond_laws.maxwell import maxwell_apply, maxwell_coefficient_table
-from viscobond.systems.kernels.vector import matrix, renamed, rotated, split, sub
+from viscobond.engine.stretch import generated
 
 #: most colours a colouring may use (one bit each of an int64 mask)
 MAX_COLOURS = 63
@@ -54,210 +51,51 @@ CHUNK = 128
 #: doubles from one scratch row to the next: a chunk plus padding (rows 1 KiB
 #: apart would share few cache sets: the gather then thrashes L1)
 STRIDE = CHUNK + 8
-#: scratch rows of a chunk's inputs: positions, velocities and spins of both
-#: particles, the previous normal, the four state vectors (3 rows each), the
-#: law's 8 coefficients, the bond radius and the two strengths
-XP, XQ, VP, VQ, WP, WQ, NPREV, FN, FT, MN, MT = range(0, 33, 3)
-COEF, RB, SMAX, TMAX = 33, 41, 42, 43
-#: then of its outputs: the new normal and state, the loads F, M_i, M_j, and
-#: per bond the flags finite, breaks, and redo (not covered by the
-#: vectorised formulas: see motion)
-ON, OFN, OFT, OMN, OMT, OF, OMP, OMQ = range(44, 68, 3)
-OK, BREAKS, REDO = 68, 69, 70
-ROWS = 71
-#: A chunk's scratch is one flat array of ROWS rows of STRIDE doubles, row r
-#: at r * STRIDE: every access is a compile-time offset from one base, so
-#: the compiler sees that rows never overlap and vectorises the chunk's loop
-#: with no run-time overlap checks.
 
 
 @numba.njit(cache=True, inline="always")
-def _at(s, r, k):
+def at(s, r, k):
+    """The 3-vector of bond k of a chunk in the scratch rows r, r + 1, r + 2."""
     return (s[r * STRIDE + k], s[(r + 1) * STRIDE + k], s[(r + 2) * STRIDE + k])
 
 
 @numba.njit(cache=True, inline="always")
-def _put(s, r, k, v):
+def put(s, r, k, v):
+    """Store the 3-vector v of bond k of a chunk in the scratch rows r .. r + 2."""
     s[r * STRIDE + k], s[(r + 1) * STRIDE + k], s[(r + 2) * STRIDE + k] = v[0], v[1], v[2]
 
 
 @numba.njit(cache=True, inline="always")
-def bond_update(s, k, dt, breakage, series):
-    """One bond of a chunk, from its gathered inputs in the scratch ``s`` to
-    its outputs there: kinematics, Maxwell update, breakage check and loads
-    (the formulas of bond_kinematics, maxwell, breakage and apply_bond_loads,
-    through the same per-bond functions). ``series``: see motion; the flag
-    REDO marks the bonds it does not cover, and is returned (1 or 0)."""
-    xp, xq = _at(s, XP, k), _at(s, XQ, k)
-    n, dist, dd_n, dd_t, dphi_n, dphi_t, w, quat, ok = motion(
-        xp, xq, _at(s, VP, k), _at(s, VQ, k), _at(s, WP, k), _at(s, WQ, k), _at(s, NPREV, k), dt,
-        series)
-    redo = 0 if ok else 1
-    s[REDO * STRIDE + k] = redo
-    T = matrix(w, quat)  # as bond_kinematics stores it: the same arithmetic as unfused
-    c = COEF * STRIDE + k
-    fn, ft, mn, mt = maxwell_apply(
-        split(rotated(T, _at(s, FN, k)), n, True), split(rotated(T, _at(s, FT, k)), n, False),
-        split(rotated(T, _at(s, MN, k)), n, True), split(rotated(T, _at(s, MT, k)), n, False),
-        dd_n, dd_t, dphi_n, dphi_t,
-        (s[c], s[c + STRIDE], s[c + 2 * STRIDE], s[c + 3 * STRIDE], s[c + 4 * STRIDE],
-         s[c + 5 * STRIDE], s[c + 6 * STRIDE], s[c + 7 * STRIDE]))
-    _put(s, ON, k, n)
-    _put(s, OFN, k, fn)
-    _put(s, OFT, k, ft)
-    _put(s, OMN, k, mn)
-    _put(s, OMT, k, mt)
-    s[OK * STRIDE + k] = 1.0 if finite(fn, ft, mn, mt) else 0.0
-    hit = breaks(n, fn, ft, mn, mt, s[RB * STRIDE + k], s[SMAX * STRIDE + k],
-                 s[TMAX * STRIDE + k])
-    s[BREAKS * STRIDE + k] = 1.0 if breakage & hit else 0.0  # no short circuit: no branch, SIMD
-    f, mp, mq = loads(sub(xq, xp), fn, ft, mn, mt)
-    _put(s, OF, k, f)
-    _put(s, OMP, k, mp)
-    _put(s, OMQ, k, mq)
-    return redo
-
-
-@numba.njit(cache=True, error_model="numpy")
-def chunk_update(m, s, dt, breakage):
-    """bond_update of the first m bonds of a chunk: one loop without branches
-    or calls, which the compiler vectorises (SIMD over bonds), then the rare
-    bonds it does not cover (turning by more than a / 2 = 0.01 rad in the
-    step, or by a half turn) again with the general formulas."""
-    redo = 0
-    for k in range(m):
-        redo += bond_update(s, k, dt, breakage, True)
-    if redo:  # (skipped, not only masked, when none: the compiler vectorises this loop too)
-        for k in range(m):
-            if s[REDO * STRIDE + k] != 0.0:
-                bond_update(s, k, dt, breakage, False)
-
-
-@numba.njit(cache=True, inline="always")
-def _row3(k):
+def row3(k):
     """The flat index of row k of an (n, 3) array, unsigned: an index the
     compiler need not check for negative values (the tables' validation
     refuses negative particle indices)."""
     return np.uint64(3) * np.uint64(k)
 
 
-@numba.njit(cache=True, inline="always")
-def _flat(a):
-    """A C-contiguous array as a flat view (reshape, unlike ravel, never copies)."""
-    return a.reshape(a.size)
+class Layout:
+    """The scratch rows of a chunk of the pass of a kernel with ``n_state``
+    state vectors and ``n_coefficients`` coefficients: its inputs (the
+    positions, velocities and spins of both particles, the previous normal,
+    the state vectors, the coefficients, the bond radius and the two
+    strengths), then its outputs (the new normal and state, the loads F,
+    M_i, M_j, and per bond the flags finite, breaks and redo). A chunk's
+    scratch is one flat array of ``rows`` rows of STRIDE doubles, row r at
+    r * STRIDE; the generated code addresses them at literal offsets from
+    one base, so the compiler sees that rows never overlap and vectorises
+    the chunk's loop with no run-time overlap checks."""
 
-
-@numba.njit(cache=True, error_model="numpy")
-def maxwell_block(lo, hi, visit, position, velocity, angular_velocity, force, torque, i, j, radius,
-                  coefficients, sigma_max, tau_max, intact, broke, normal, force_normal,
-                  force_tangential, moment_normal, moment_tangential, dt, breakage, s, ids):
-    """Kinematics, Maxwell update, breakage check and loads of the intact bonds
-    visit[lo:hi], in chunks of CHUNK: gather the chunk's inputs into the
-    scratch ``s`` (ROWS * STRIDE,), update them all (chunk_update, SIMD),
-    then in visit order write the new state back and add each bond's loads
-    into its particles (the order of the unvectorised pass: the same bits).
-    The (n, 3) particle and bond columns come flat (3 n,), the law's
-    coefficients of each bond for this dt (maxwell_coefficient_table) flat
-    (8 nb,). ``ids`` (CHUNK,) int64 is scratch. Returns (the first bond that
-    went non-finite or -1, the number that broke)."""
-    bad, broken = -1, 0
-    t = lo
-    while t < hi:
-        m = 0
-        while t < hi and m < CHUNK:
-            b = visit[t]
-            t += 1
-            if intact[b]:
-                ids[m] = b
-                m += 1
-        for k in range(m):
-            b = np.uint64(ids[k])
-            p, q, r = _row3(i[b]), _row3(j[b]), _row3(b)
-            for d in range(3):
-                u = np.uint64(d)
-                s[(XP + d) * STRIDE + k] = position[p + u]
-                s[(XQ + d) * STRIDE + k] = position[q + u]
-                s[(VP + d) * STRIDE + k] = velocity[p + u]
-                s[(VQ + d) * STRIDE + k] = velocity[q + u]
-                s[(WP + d) * STRIDE + k] = angular_velocity[p + u]
-                s[(WQ + d) * STRIDE + k] = angular_velocity[q + u]
-                s[(NPREV + d) * STRIDE + k] = normal[r + u]
-                s[(FN + d) * STRIDE + k] = force_normal[r + u]
-                s[(FT + d) * STRIDE + k] = force_tangential[r + u]
-                s[(MN + d) * STRIDE + k] = moment_normal[r + u]
-                s[(MT + d) * STRIDE + k] = moment_tangential[r + u]
-            for c in range(8):
-                s[(COEF + c) * STRIDE + k] = coefficients[np.uint64(8) * b + np.uint64(c)]
-            s[RB * STRIDE + k] = radius[b]
-            s[SMAX * STRIDE + k] = sigma_max[b]
-            s[TMAX * STRIDE + k] = tau_max[b]
-        chunk_update(m, s, dt, breakage)
-        for k in range(m):
-            b = np.uint64(ids[k])
-            p, q, r = _row3(i[b]), _row3(j[b]), _row3(b)
-            for d in range(3):
-                u = np.uint64(d)
-                normal[r + u] = s[(ON + d) * STRIDE + k]
-                force_normal[r + u] = s[(OFN + d) * STRIDE + k]
-                force_tangential[r + u] = s[(OFT + d) * STRIDE + k]
-                moment_normal[r + u] = s[(OMN + d) * STRIDE + k]
-                moment_tangential[r + u] = s[(OMT + d) * STRIDE + k]
-            if bad < 0 and s[OK * STRIDE + k] == 0.0:
-                bad = ids[k]
-            if s[BREAKS * STRIDE + k] != 0.0:
-                broke[b] = True
-                broken += 1
-                continue
-            for d in range(3):
-                u = np.uint64(d)
-                force[p + u] += s[(OF + d) * STRIDE + k]
-                force[q + u] -= s[(OF + d) * STRIDE + k]
-                torque[p + u] += s[(OMP + d) * STRIDE + k]
-                torque[q + u] += s[(OMQ + d) * STRIDE + k]
-    return bad, broken
-
-
-def _maxwell_step(position, velocity, angular_velocity, force, torque, i, j, radius, coefficients,
-                  sigma_max, tau_max, intact, broke, normal, force_normal, force_tangential,
-                  moment_normal, moment_tangential, dt, breakage, visit, block, order,
-                  colour_start, status, scratch, ids):
-    """The fused bond pass (maxwell_block) over every block of ``block``
-    consecutive bonds of the visiting order ``visit`` (a permutation).
-
-    position, velocity, angular_velocity, force, torque : (n, 3) particle columns;
-        force and torque are added into
-    i .. moment_tangential : the bond columns of the four kernels
-    coefficients : (nb, 8) float64, each bond's maxwell_coefficients for dt
-    dt : float [s], the span of the motion
-    breakage : bool, check the strengths; broke : (nb,) bool, set True where a
-        bond breaks now (its loads are not applied; the caller flags it)
-    order : (blocks,) int64, the blocks sorted by colour; colour_start :
-        (colours + 1,) int64, where each colour begins in order; blocks of one
-        colour share no particle, so they run in parallel and every particle
-        receives its loads in the same order whatever the thread count
-        (deterministic, race-free)
-    status : (blocks, 2) int64, out: per block the first non-finite bond (-1:
-        none) and the number of bonds that broke
-    scratch, ids : scratch of maxwell_block per worker, (workers, ROWS *
-        STRIDE) float64 and (workers, CHUNK) int64:
-        worker w runs the blocks w, w + workers, ... of each colour with its
-        own scratch (one worker per thread; the results do not depend on the
-        number of workers)
-    """
-    nb = i.shape[0]
-    workers = min(scratch.shape[0], max(1, order.shape[0]))
-    flat = (_flat(position), _flat(velocity), _flat(angular_velocity), _flat(force),
-            _flat(torque), _flat(coefficients), _flat(normal), _flat(force_normal),
-            _flat(force_tangential), _flat(moment_normal), _flat(moment_tangential))
-    for c in range(colour_start.shape[0] - 1):
-        for w in numba.prange(workers):  # worker w: every workers-th block of the colour
-            for t in range(colour_start[c] + w, colour_start[c + 1], workers):
-                k = order[t]
-                status[k, 0], status[k, 1] = maxwell_block(
-                    k * block, min((k + 1) * block, nb), visit, flat[0], flat[1], flat[2],
-                    flat[3], flat[4], i, j, radius, flat[5], sigma_max, tau_max, intact, broke,
-                    flat[6], flat[7], flat[8], flat[9], flat[10], dt, breakage, scratch[w],
-                    ids[w])
+    def __init__(self, n_state, n_coefficients):
+        self.xp, self.xq, self.vp, self.vq, self.wp, self.wq, self.nprev = range(0, 21, 3)
+        self.state = [21 + 3 * q for q in range(n_state)]
+        self.coefficients = 21 + 3 * n_state
+        self.rb = self.coefficients + n_coefficients
+        self.smax, self.tmax, self.normal = self.rb + 1, self.rb + 2, self.rb + 3
+        self.out = [self.normal + 3 + 3 * q for q in range(n_state)]
+        self.force = self.normal + 3 + 3 * n_state
+        self.torque_i, self.torque_j = self.force + 3, self.force + 6
+        self.ok, self.breaks, self.redo = self.force + 9, self.force + 10, self.force + 11
+        self.rows = self.redo + 1
 
 
 @numba.njit(cache=True)
@@ -279,55 +117,275 @@ def morton_codes(points, lo, cell):
     return out
 
 
-#: the same pass, serial (small scenes: no thread start-up) and parallel
-maxwell_step = numba.njit(cache=True, error_model="numpy")(_maxwell_step)
-maxwell_step_parallel = numba.njit(cache=True, error_model="numpy", parallel=True)(
-    renamed(_maxwell_step, "maxwell_step_parallel"))
+
+def _finite_all(names):
+    """The generated test that every 3-vector of ``names`` is finite (finite()
+    takes four: the last is repeated to fill a group)."""
+    groups = [names[k:k + 4] for k in range(0, len(names), 4)]
+    return " & ".join(f"finite({', '.join(g + [g[-1]] * (4 - len(g)))})" for g in groups)
 
 
-@numba.njit(cache=True)
-def maxwell_pass(step, time, dt, last_dt, parallel, position, velocity, angular_velocity, force,
-                 torque, i, j, radius, young, poisson, viscosity, length_init, mode,
-                 relax_moments, coefficients, at, varying, sigma_max, tau_max, intact,
-                 intact_out, broke, broken_time, normal, force_normal, force_tangential,
-                 moment_normal, moment_tangential, breakage, visit, block, order, colour_start,
-                 status, scratch, ids):
-    """BondStep's compiled step (engine.system.System.step_kernel): the
-    Maxwell coefficients refreshed when the span ``last_dt`` differs from
-    ``at[0]`` (the span they were made for; NaN: never) or every step if
-    ``varying``; the fused pass over ``last_dt``; the bonds that broke
-    flagged (``intact`` False, ``broken_time`` = ``time``). Returns the first
-    bond gone non-finite, or -1. Arguments as :func:`_maxwell_step` and
-    systems.kernels.bond_laws.maxwell.maxwell_coefficient_table; ``intact_out``
-    is ``intact`` where breakage writes it, and with ``broken_time`` any
-    writable array of its type otherwise (never written then)."""
-    if at[0] != last_dt or varying:
-        maxwell_coefficient_table(radius, young, poisson, viscosity, length_init, last_dt, mode,
-                                  relax_moments, coefficients)
-        at[0] = last_dt
-    if parallel:
-        maxwell_step_parallel(position, velocity, angular_velocity, force, torque, i, j, radius,
-                              coefficients, sigma_max, tau_max, intact, broke, normal,
-                              force_normal, force_tangential, moment_normal, moment_tangential,
-                              last_dt, breakage, visit, block, order, colour_start, status,
-                              scratch, ids)
-    else:
-        maxwell_step(position, velocity, angular_velocity, force, torque, i, j, radius,
-                     coefficients, sigma_max, tau_max, intact, broke, normal, force_normal,
-                     force_tangential, moment_normal, moment_tangential, last_dt, breakage,
-                     visit, block, order, colour_start, status, scratch, ids)
-    if breakage:
-        broken = 0
-        for k in range(status.shape[0]):
-            broken += status[k, 1]
-        if broken:
-            for b in range(broke.shape[0]):
-                if broke[b]:
-                    intact_out[b] = False
-                    broken_time[b] = time
-                    broke[b] = False
-    first = -1
-    for k in range(status.shape[0]):
-        if status[k, 0] >= 0 and (first < 0 or status[k, 0] < first):
-            first = status[k, 0]
-    return first
+def pass_source(kernel, n_options, n_coefficients) -> str:
+    """The generated module of ``kernel``'s fused pass (see :func:`law_pass`)."""
+    L = Layout(len(kernel.along), n_coefficients)
+    ns, nc = len(kernel.along), n_coefficients
+    mat = [f"m_{q}" for q in range(len(kernel.material))]
+    opt = [f"o_{q}" for q in range(n_options)]
+    st = [f"st_{q}" for q in range(ns)]
+    new = [f"new[{q}]" for q in range(ns)]
+    S = lambda r: f"s[{r} * STRIDE + k]"  # noqa: E731
+    carried = ", ".join("(0.0, 0.0, 0.0)" if kernel.along[q] is None else
+                        f"split(rotated(T, at(s, {L.state[q]}, k)), n, {kernel.along[q]})"
+                        for q in range(ns))
+    coef = ", ".join(S(L.coefficients + c) for c in range(nc))
+    co, ap = kernel.coefficients.py_func, kernel.apply.py_func
+    lines = [
+        f'"""Generated by viscobond.systems.kernels.bond_step: the fused bond pass of '
+        f'{co.__module__}.{ap.__name__}."""',
+        "import math", "", "import numba", "import numpy as np", "",
+        "from viscobond.systems.kernels.bond_breakage import breaks",
+        "from viscobond.systems.kernels.bond_force import loads",
+        "from viscobond.systems.kernels.bond_kinematics import motion",
+        "from viscobond.systems.kernels.bond_laws.common import finite",
+        "from viscobond.systems.kernels.bond_step import CHUNK, STRIDE, at, put, row3",
+        "from viscobond.systems.kernels.vector import dot, matrix, rotated, row, split, sub",
+        "from viscobond.systems.kernels.vector import put as put_row",
+        f"from {co.__module__} import {co.__name__} as law_coefficients",
+        f"from {ap.__module__} import {ap.__name__} as law_apply",
+        f"ROWS = {L.rows}", "", "",
+        "@numba.njit(cache=True, inline=\"always\")",
+        "def bond_update(s, k, dt, breakage, series, c):",
+        "    xp, xq = at(s, 0, k), at(s, 3, k)",
+        "    n, dist, dd_n, dd_t, dphi_n, dphi_t, w, quat, ok = motion(",
+        "        xp, xq, at(s, 6, k), at(s, 9, k), at(s, 12, k), at(s, 15, k), at(s, 18, k), dt,",
+        "        series)",
+        "    redo = 0 if ok else 1",
+        f"    {S(L.redo)} = redo",
+        "    T = matrix(w, quat)  # as bond_kinematics stores it: the same arithmetic as unfused",
+        f"    new = law_apply(n, dist, ({carried},), (dd_n, dd_t, dphi_n, dphi_t), c)",
+        f"    put(s, {L.normal}, k, n)",
+        *[f"    put(s, {L.out[q]}, k, new[{q}])" for q in range(ns)],
+        f"    {S(L.ok)} = 1.0 if {_finite_all(new)} else 0.0",
+        f"    hit = breaks(n, new[0], new[1], new[2], new[3], {S(L.rb)}, {S(L.smax)}, "
+        f"{S(L.tmax)})",
+        f"    {S(L.breaks)} = 1.0 if breakage & hit else 0.0  # no short circuit: SIMD",
+        "    f, mp, mq = loads(sub(xq, xp), new[0], new[1], new[2], new[3])",
+        f"    put(s, {L.force}, k, f)", f"    put(s, {L.torque_i}, k, mp)",
+        f"    put(s, {L.torque_j}, k, mq)",
+        "    return redo", "", "",
+    ]
+    # a chunk's loop: the coefficients from the scratch rows (a row per bond)
+    # or one tuple for all (uniform material: nothing gathered)
+    for name, args, c in (("chunk_update", "", f"({coef},)"),
+                          ("chunk_uniform", ", c", "c")):
+        lines += [
+            "@numba.njit(cache=True, error_model=\"numpy\")",
+            f"def {name}(m, s, dt, breakage{args}):",
+            "    redo = 0",
+            "    for k in range(m):",
+            f"        redo += bond_update(s, k, dt, breakage, True, {c})",
+            "    if redo:  # skipped, not only masked, when none: this loop vectorises too",
+            "        for k in range(m):",
+            f"            if {S(L.redo)} != 0.0:",
+            f"                bond_update(s, k, dt, breakage, False, {c})", "", "",
+        ]
+    # the argument lists: the particles' columns, the bonds', the schedule's
+    columns = ["position", "velocity", "angular_velocity", "force", "torque", "i", "j",
+               "radius", "coefficients", "stride", "sigma_max", "tau_max", "intact", "broke",
+               "normal", *st]
+    schedule = ["visit", "block", "order", "colour_start", "status", "scratch", "ids"]
+    block_args = ", ".join(["lo", "hi", "visit", *columns, "dt", "breakage", "s", "ids"])
+    gather = [f"                s[({L.state[q]} + d) * STRIDE + k] = {st[q]}[r + u]"
+              for q in range(ns) if kernel.along[q] is not None]
+    scatter = [f"                {st[q]}[r + u] = s[({L.out[q]} + d) * STRIDE + k]"
+               for q in range(ns)]
+    lines += [
+        "@numba.njit(cache=True, error_model=\"numpy\")",
+        f"def law_block({block_args}):",
+        "    bad, broken = -1, 0",
+        f"    uniform = ({', '.join(f'coefficients[{c}]' for c in range(nc))},)",
+        "    t = lo",
+        "    while t < hi:",
+        "        m = 0",
+        "        while t < hi and m < CHUNK:",
+        "            b = visit[t]",
+        "            t += 1",
+        "            if intact[b]:",
+        "                ids[m] = b",
+        "                m += 1",
+        "        for k in range(m):",
+        "            b = np.uint64(ids[k])",
+        "            p, q, r = row3(i[b]), row3(j[b]), row3(b)",
+        "            for d in range(3):",
+        "                u = np.uint64(d)",
+        *[f"                s[({r} + d) * STRIDE + k] = {a}[{x} + u]" for r, a, x in (
+            (L.xp, "position", "p"), (L.xq, "position", "q"), (L.vp, "velocity", "p"),
+            (L.vq, "velocity", "q"), (L.wp, "angular_velocity", "p"),
+            (L.wq, "angular_velocity", "q"), (L.nprev, "normal", "r"))],
+        *gather,
+        "            if stride:",
+        f"                for c in range({nc}):",
+        f"                    s[({L.coefficients} + c) * STRIDE + k] = coefficients[",
+        "                        np.uint64(stride) * b + np.uint64(c)]",
+        f"            {S(L.rb)} = radius[b]",
+        f"            {S(L.smax)} = sigma_max[b]",
+        f"            {S(L.tmax)} = tau_max[b]",
+        "        if stride:",
+        "            chunk_update(m, s, dt, breakage)",
+        "        else:",
+        "            chunk_uniform(m, s, dt, breakage, uniform)",
+        "        for k in range(m):",
+        "            b = np.uint64(ids[k])",
+        "            p, q, r = row3(i[b]), row3(j[b]), row3(b)",
+        "            for d in range(3):",
+        "                u = np.uint64(d)",
+        f"                normal[r + u] = s[({L.normal} + d) * STRIDE + k]",
+        *scatter,
+        f"            if bad < 0 and {S(L.ok)} == 0.0:",
+        "                bad = ids[k]",
+        f"            if {S(L.breaks)} != 0.0:",
+        "                broke[b] = True",
+        "                broken += 1",
+        "                continue",
+        "            for d in range(3):",
+        "                u = np.uint64(d)",
+        f"                force[p + u] += s[({L.force} + d) * STRIDE + k]",
+        f"                force[q + u] -= s[({L.force} + d) * STRIDE + k]",
+        f"                torque[p + u] += s[({L.torque_i} + d) * STRIDE + k]",
+        f"                torque[q + u] += s[({L.torque_j} + d) * STRIDE + k]",
+        "    return bad, broken", "", "",
+    ]
+    step_args = ", ".join([*columns, "dt", "breakage", *schedule])
+    call = ", ".join(["k * block", "min((k + 1) * block, nb)", "visit", *columns, "dt",
+                      "breakage", "scratch[w]", "ids[w]"])
+    for name, parallel in (("law_step", ""), ("law_step_parallel", ", parallel=True")):
+        lines += [
+            f"@numba.njit(cache=True, error_model=\"numpy\"{parallel})",
+            f"def {name}({step_args}):",
+            "    nb = i.shape[0]",
+            "    workers = min(scratch.shape[0], max(1, order.shape[0]))",
+            "    for c in range(colour_start.shape[0] - 1):",
+            "        for w in numba.prange(workers):  # worker w: every workers-th block",
+            "            for t in range(colour_start[c] + w, colour_start[c + 1], workers):",
+            "                k = order[t]",
+            f"                status[k, 0], status[k, 1] = law_block({call})", "", "",
+        ]
+    mrow = ", ".join(f"{a}[b]" for a in mat)
+    lines += [
+        "@numba.njit(cache=True, error_model=\"numpy\")",
+        f"def coefficient_table({', '.join([*mat, 'dt', *opt, 'out'])}):",
+        f"    for b in range(out.shape[0] // {nc}):",
+        f"        c = law_coefficients({', '.join([mrow, 'dt', *opt])})",
+        *[f"        out[{nc} * b + {c}] = c[{c}]" for c in range(nc)], "", "",
+    ]
+    pass_args = ", ".join(["step", "time", "dt", "last_dt", *columns[:8], *mat, *opt,
+                           *columns[8:10], "at", "varying", *columns[10:13], "intact_out",
+                           "broke", "broken_time", *columns[14:], "breakage", *schedule])
+    inner = ", ".join([*columns, "last_dt", "breakage", *schedule])
+    for name, step in (("law_pass", "law_step"), ("law_pass_parallel", "law_step_parallel")):
+        lines += [
+            "@numba.njit(cache=True)",
+            f"def {name}({pass_args}):",
+            "    if at[0] != last_dt or varying:",
+            f"        coefficient_table({', '.join([*mat, 'last_dt', *opt, 'coefficients'])})",
+            "        at[0] = last_dt",
+            f"    {step}({inner})",
+            "    if breakage:",
+            "        broken = 0",
+            "        for k in range(status.shape[0]):",
+            "            broken += status[k, 1]",
+            "        if broken:",
+            "            for b in range(broke.shape[0]):",
+            "                if broke[b]:",
+            "                    intact_out[b] = False",
+            "                    broken_time[b] = time",
+            "                    broke[b] = False",
+            "    first = -1",
+            "    for k in range(status.shape[0]):",
+            "        if status[k, 0] >= 0 and (first < 0 or status[k, 0] < first):",
+            "            first = status[k, 0]",
+            "    return first", "", "",
+        ]
+    incs = "(row(increment_normal, b), row(increment_tangential, b), row(increment_twist, b), " \
+        "row(increment_bend, b))"
+    carried_rows = ", ".join("(0.0, 0.0, 0.0)" if kernel.along[q] is None else
+                             f"split(rotated(T, row({st[q]}, b)), n, {kernel.along[q]})"
+                             for q in range(ns))
+    update_args = ", ".join(["position", "i", "j", "intact", "normal", "frame_rotation",
+                             "increment_normal", "increment_tangential", "increment_twist",
+                             "increment_bend", *mat, *opt, "dt", *st])
+    lines += [
+        "@numba.njit(cache=True, error_model=\"numpy\")",
+        f"def law_update({update_args}):",
+        "    bad = -1",
+        "    for b in range(i.shape[0]):",
+        "        if not intact[b]:",
+        "            continue",
+        "        T = frame_rotation[b]",
+        "        n = row(normal, b)",
+        "        rc = sub(row(position, j[b]), row(position, i[b]))",
+        "        dist = math.sqrt(dot(rc, rc))",
+        f"        new = law_apply(n, dist, ({carried_rows},), {incs},",
+        f"                        law_coefficients({', '.join([mrow, 'dt', *opt])}))",
+        *[f"        put_row({st[q]}, b, new[{q}])" for q in range(ns)],
+        f"        if bad < 0 and not ({_finite_all(new)}):",
+        "            bad = b",
+        "    return bad", "",
+    ]
+    return "\n".join(lines)
+
+
+#: generated modules loaded in this process, by (kernel, options, coefficients)
+_PASSES: dict = {}
+
+
+def law_pass(kernel, n_options, n_coefficients):
+    """The generated module of the fused pass of ``kernel`` (a
+    :class:`systems.bond_laws.BondKernel`) with ``n_options`` law options and
+    ``n_coefficients`` coefficients per bond (cached across processes,
+    :func:`engine.stretch.generated`). Its functions, every (n, 3) column
+    flat (3 n,):
+
+    ``law_pass(step, time, dt, last_dt, position, velocity, angular_velocity,
+    force, torque, i, j, radius, *material, *options, coefficients, stride,
+    at, varying, sigma_max, tau_max, intact, intact_out, broke, broken_time,
+    normal, *state, breakage, visit, block, order, colour_start, status,
+    scratch, ids)`` (and ``law_pass_parallel``): the step kernel of
+    systems.bond_step.BondStep. The coefficients, n_coefficients per row,
+    bond b's at row b ``stride`` / n_coefficients (``stride`` 0: one row for
+    all, the bonds' material being uniform; n_coefficients: a row per bond),
+    are refreshed from the first rows of the material columns when the span
+    ``last_dt`` differs from ``at[0]`` (the span they were made for; NaN:
+    never) or every step if ``varying``. Then every block of ``block`` consecutive bonds of the
+    visiting order ``visit`` (a permutation) runs: blocks by colour
+    (``order``: the blocks sorted by colour, ``colour_start``: where each
+    colour begins), the blocks of one colour in parallel (they share no
+    particle, so every particle receives its loads in the same order whatever
+    the thread count: deterministic, race-free), worker w with its own
+    chunk scratch ``scratch[w]`` (ROWS * STRIDE,) and ``ids[w]`` (CHUNK,).
+    A block gathers chunks of CHUNK intact bonds into the scratch, updates
+    them in one loop without branches or calls (SIMD over bonds: motion with
+    the series, the kernel's apply, the breakage check, the loads), redoes the
+    rare bonds the series does not cover (turning by more than 0.02 rad in
+    the step, or by a half turn) with the general formulas, then in visit
+    order writes the state back and adds the loads into the particles (the
+    order of the unvectorised pass: the same bits). Bonds that broke are
+    flagged (``intact_out`` False, ``broken_time`` = ``time``; ``intact_out``
+    is ``intact`` where breakage writes it, otherwise any writable array of
+    its type). ``status`` (blocks, 2) holds per block the first non-finite
+    bond and the count that broke; returns the first bond gone non-finite, or
+    -1.
+
+    ``law_update(position, i, j, intact, normal, frame_rotation, increment_*
+    (4), *material, *options, dt, *state)``, (n, 3) columns as they are: the
+    same law unfused, from the kinematics' work columns (the law's reference
+    update, BondLaw.update). ``coefficient_table(*material, dt, *options,
+    out)``: the coefficients of the first len(out) / n_coefficients bonds.
+    A state vector whose ``along`` is None is written only: not gathered,
+    and apply receives zeros for it.
+    """
+    key = (kernel, n_options, n_coefficients)
+    if key not in _PASSES:
+        text = pass_source(kernel, n_options, n_coefficients)
+        _PASSES[key] = generated(text, [kernel.coefficients, kernel.apply], "bondpass")
+    return _PASSES[key]

@@ -91,7 +91,7 @@ def assert_same_state(a, b, lengths="all"):
 
 @pytest.mark.parametrize("law, contact", [(Maxwell("exponential"), True),
                                           (Burgers("explicit"), False)],
-                         ids=["maxwell-fused-contacts", "burgers-unfused"])
+                         ids=["maxwell-fused-contacts", "burgers-fused"])
 def test_round_trip_keeps_every_stored_column_and_the_run_state(tmp_path, law, contact):
     scene = block(law, contact=contact)
     scene.run(steps=400, dt=DT, progress=False)
@@ -112,7 +112,8 @@ def test_round_trip_keeps_every_stored_column_and_the_run_state(tmp_path, law, c
     lazy = [c.name for c in Bonds.schema if c.lazy]
     kept = [c for c in lazy if c in bonds.stored]
     if isinstance(law, Burgers):
-        assert {"kelvin_young", "kelvin_normal", "frame_rotation"} <= set(kept)
+        # the Kelvin arm's columns; no work column: Burgers runs fused
+        assert {"kelvin_young", "kelvin_normal"} <= set(kept) and "frame_rotation" not in kept
     else:
         assert kept == []
         assert loaded.bonds.nbytes == bonds.nbytes

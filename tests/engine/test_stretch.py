@@ -219,7 +219,8 @@ def test_compositions_are_generated_once_and_cached(tmp_path, monkeypatch):
     files = sorted((tmp_path / "stretches").glob("stretch_*.py"))
     assert len(files) == 1
     text = files[0].read_text()
-    assert "@numba.njit(cache=True)" in text and "maxwell_pass" in text
+    # the loop calls the bond pass generated for the Maxwell kernel (loaded before, elsewhere)
+    assert "@numba.njit(cache=True)" in text and "_viscobond_bondpass_" in text
     again = chain()
     again.run(steps=10, dt=1e-7, progress=False)
     assert sorted((tmp_path / "stretches").glob("stretch_*.py")) == files

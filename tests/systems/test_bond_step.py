@@ -138,7 +138,15 @@ def test_parallel_pass_is_deterministic_across_thread_counts(monkeypatch):
         assert np.abs(results[0][c] - want[c]).max() <= 1e-12 * scale, c
 
 
-def test_plan_shows_the_fusion_and_keeps_other_laws_unfused():
+class _Unfusable(Maxwell):
+    """A law with only an update of its own (no per-bond kernel)."""
+
+    kernel = None
+
+
+def test_plan_fuses_every_law_with_a_kernel_and_keeps_the_others_unfused():
+    from viscobond.systems.bond_laws import Burgers, Elastic, KelvinVoigt
+
     p, b = block(3)
     scene = Scene(p, b)
     scene.pipeline = default_pipeline(scene, law=Maxwell("exponential"))
@@ -146,8 +154,10 @@ def test_plan_shows_the_fusion_and_keeps_other_laws_unfused():
     assert [s.name for s in plan.active] == ["BondStep", "Leapfrog"]
     assert "fused: BondKinematics() + BondForce(Maxwell(" in str(plan)
     assert all(r.runs for r in plan.rows)  # the rows still list what the user wrote
-    from viscobond.systems.bond_laws import Elastic
-    scene.pipeline = default_pipeline(scene, law=Elastic())
+    for law in (Elastic(), KelvinVoigt(), Burgers(), Burgers(relax_moments=True)):
+        scene.pipeline = default_pipeline(scene, law=law)
+        assert [s.name for s in scene.plan(show=False).active] == ["BondStep", "Leapfrog"], law
+    scene.pipeline = default_pipeline(scene, law=_Unfusable())
     assert "BondStep" not in [s.name for s in scene.plan(show=False).active]
 
 

@@ -7,8 +7,10 @@ import math
 import numba
 import numpy as np
 
-from viscobond.systems.kernels.bond_laws.common import carry, elastic_moments, finite, section
+from viscobond.systems.kernels.bond_laws.common import (carry, combine, elastic_moments, finite,
+                                                        section)
 from viscobond.systems.kernels.bond_laws.maxwell import EXPLICIT, relaxation
+from viscobond.systems.kernels.vector import axpy
 
 #: Terms of the Taylor series of :func:`phi2` (|x| <= 1: the next one is below 2e-20).
 _TERMS = 20
@@ -211,3 +213,87 @@ def burgers(radius, young, poisson, viscosity, kelvin_young, kelvin_viscosity, l
                                                      kelvin_twist[b], kelvin_bend[b]):
             bad = b
     return bad
+
+
+@numba.njit(cache=True, inline="always")
+def burgers_directions(radius, young, poisson, viscosity, kelvin_young, kelvin_viscosity,
+                       length_init, dt, mode):
+    """The per-direction factors of :func:`burgers` for one bond: (area, I,
+    J, k_n, k_t, 1 / L_init, normal, tangential), each direction
+    (e11, e12, e21, e22, g1, g2) of :func:`step_matrix` (Maxwell's
+    factors for a rigid Kelvin arm)."""
+    area, bend, twist, kn, kt = section(radius, young, poisson)
+    inv_l = 1.0 / length_init
+    if math.isinf(kelvin_young) or math.isinf(kelvin_viscosity):
+        an, gn = relaxation(dt, viscosity / kn, mode)
+        at, gt = relaxation(dt, viscosity / kt, mode)
+        n11, n12, e21n, n22, n1, n2 = an, 0.0, 0.0, 1.0, gn, 0.0
+        t11, t12, e21t, t22, t1, t2 = at, 0.0, 0.0, 1.0, gt, 0.0
+    else:
+        ekt = kelvin_young / (2.0 * (1.0 + poisson))
+        n11, n12, e21n, n22, n1, n2 = step_matrix(dt * kn / viscosity,
+                                                  dt * kelvin_young / kelvin_viscosity,
+                                                  dt * kn / kelvin_viscosity, mode)
+        t11, t12, e21t, t22, t1, t2 = step_matrix(dt * kt / viscosity,
+                                                  dt * ekt / kelvin_viscosity,
+                                                  dt * kt / kelvin_viscosity, mode)
+    return (area, bend, twist, kn, kt, inv_l, (n11, n12, e21n, n22, n1, n2),
+            (t11, t12, e21t, t22, t1, t2))
+
+
+@numba.njit(cache=True, inline="always")
+def burgers_coefficients(radius, young, poisson, viscosity, kelvin_young, kelvin_viscosity,
+                         length_init, dt, mode):
+    """One bond's coefficients of :func:`burgers_state`: per direction
+    (normal, then tangential) (e11, e12 K_M, g1 K_M, e21 / K_M, e22, g2),
+    then the elastic moments' k_t J / L_init, k_n I / L_init; the products
+    in the order :func:`burgers` forms them (the same bits)."""
+    area, bend, twist, kn, kt, inv_l, N, T = burgers_directions(
+        radius, young, poisson, viscosity, kelvin_young, kelvin_viscosity, length_init, dt, mode)
+    kmn, kmt = kn * area * inv_l, kt * area * inv_l
+    return (N[0], N[1] * kmn, N[4] * kn * area * inv_l, N[2] / kmn, N[3], N[5],
+            T[0], T[1] * kmt, T[4] * kt * area * inv_l, T[2] / kmt, T[3], T[5],
+            kt * twist * inv_l, kn * bend * inv_l)
+
+
+@numba.njit(cache=True, inline="always")
+def burgers_state(n, dist, state, increments, c):
+    """The update of :func:`burgers` (without relax_moments) for one bond:
+    state (F_n, F_t, M_n, M_t, x_Kn, x_Kt) carried with the frame."""
+    fn, ft, mn, mt, xn, xt = state
+    dd_n, dd_t, dphi_n, dphi_t = increments
+    return (combine(c[0], fn, c[1], xn, c[2], dd_n), combine(c[6], ft, c[7], xt, c[8], dd_t),
+            axpy(mn, -c[12], dphi_n), axpy(mt, -c[13], dphi_t),
+            combine(c[3], fn, c[4], xn, c[5], dd_n), combine(c[9], ft, c[10], xt, c[11], dd_t))
+
+
+@numba.njit(cache=True, inline="always")
+def burgers_moment_coefficients(radius, young, poisson, viscosity, kelvin_young,
+                                kelvin_viscosity, length_init, dt, mode):
+    """The coefficients of :func:`burgers_moment_state` (relax_moments): the
+    12 forces' ones of :func:`burgers_coefficients`, then for torsion (the
+    tangential factors) and bending (the normal ones) with K_M = k_t J /
+    L_init and k_n I / L_init: (e11, -e12 K_M, -g1 k J / L_init, -e21 / K_M,
+    e22, g2), negated where :func:`burgers` subtracts (the same bits)."""
+    area, bend, twist, kn, kt, inv_l, N, T = burgers_directions(
+        radius, young, poisson, viscosity, kelvin_young, kelvin_viscosity, length_init, dt, mode)
+    kmw, kmb = kt * twist * inv_l, kn * bend * inv_l
+    forces = burgers_coefficients(radius, young, poisson, viscosity, kelvin_young,
+                                  kelvin_viscosity, length_init, dt, mode)
+    return forces[:12] + (
+        T[0], -(T[1] * kmw), -(T[4] * kt * twist * inv_l), -(T[2] / kmw), T[3], T[5],
+        N[0], -(N[1] * kmb), -(N[4] * kn * bend * inv_l), -(N[2] / kmb), N[3], N[5])
+
+
+@numba.njit(cache=True, inline="always")
+def burgers_moment_state(n, dist, state, increments, c):
+    """The update of :func:`burgers` with relax_moments for one bond: state
+    (F_n, F_t, M_n, M_t, x_Kn, x_Kt, theta_Kn, theta_Kt) carried with the frame."""
+    fn, ft, mn, mt, xn, xt, xw, xb = state
+    dd_n, dd_t, dphi_n, dphi_t = increments
+    return (combine(c[0], fn, c[1], xn, c[2], dd_n), combine(c[6], ft, c[7], xt, c[8], dd_t),
+            combine(c[12], mn, c[13], xw, c[14], dphi_n),
+            combine(c[18], mt, c[19], xb, c[20], dphi_t),
+            combine(c[3], fn, c[4], xn, c[5], dd_n), combine(c[9], ft, c[10], xt, c[11], dd_t),
+            combine(c[16], xw, c[15], mn, c[17], dphi_n),
+            combine(c[22], xb, c[21], mt, c[23], dphi_t))

@@ -53,3 +53,10 @@ def stretch(position, p, q, distance_init):
         e = position[q, k] - position[p, k]
         d2 += e * e
     return math.sqrt(d2) - distance_init
+
+
+@numba.njit(cache=True, inline="always")
+def combine(a, x, b, y, c, z):
+    """a x + b y + c z for scalars a, b, c and 3-tuples x, y, z, summed left to right."""
+    return (a * x[0] + b * y[0] + c * z[0], a * x[1] + b * y[1] + c * z[1],
+            a * x[2] + b * y[2] + c * z[2])

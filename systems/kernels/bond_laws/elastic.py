@@ -6,7 +6,7 @@ import numba
 import numpy as np
 
 from viscobond.systems.kernels.bond_laws.common import elastic_moments, finite, section, stretch
-from viscobond.systems.kernels.vector import rotate_split
+from viscobond.systems.kernels.vector import axpy, rotate_split, scale
 
 
 @numba.njit(cache=True)
@@ -56,3 +56,29 @@ def elastic(radius, young, poisson, length_init, distance_init, intact, normal, 
                                   moment_tangential[b]):
             bad = b
     return bad
+
+
+@numba.njit(cache=True, inline="always")
+def elastic_coefficients(radius, young, poisson, viscosity, length_init, distance_init, dt,
+                         dashpot):
+    """One bond's coefficients of :func:`elastic_state` over a step of dt:
+    (k_n A / L_init, k_t A / L_init, the dashpot's eta A / (L_init dt) (0
+    without ``dashpot`` or at dt = 0), k_t J / L_init, k_n I / L_init,
+    distance_init), as the kernel :func:`elastic` computes them."""
+    area, bend, twist, kn, kt = section(radius, young, poisson)
+    inv_l = 1.0 / length_init
+    c = viscosity * area * inv_l / dt if dashpot and dt > 0.0 else 0.0
+    return (kn * area * inv_l, kt * area * inv_l, c, kt * twist * inv_l, kn * bend * inv_l,
+            distance_init)
+
+
+@numba.njit(cache=True, inline="always")
+def elastic_state(n, dist, state, increments, c):
+    """The update of :func:`elastic` for one bond (the ``apply`` of the
+    Elastic and KelvinVoigt BondKernel): state (F_n, F_t, M_n, M_t, S_t),
+    carried with the frame but F_n and F_t, which it recomputes (not read)."""
+    mn, mt, st = state[2], state[3], state[4]
+    dd_n, dd_t, dphi_n, dphi_t = increments
+    spring = axpy(st, c[1], dd_t)
+    return (axpy(scale(c[0] * (dist - c[5]), n), c[2], dd_n), axpy(spring, c[2], dd_t),
+            axpy(mn, -c[3], dphi_n), axpy(mt, -c[4], dphi_t), spring)

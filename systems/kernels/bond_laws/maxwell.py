@@ -130,3 +130,11 @@ def maxwell_coefficient_table(radius, young, poisson, viscosity, length_init, dt
                                  dt, mode, relax_moments)
         for k in range(8):
             out[b, k] = c[k]
+
+
+@numba.njit(cache=True, inline="always")
+def maxwell_state(n, dist, state, increments, c):
+    """:func:`maxwell_apply` as the ``apply`` of the law's BondKernel."""
+    fn, ft, mn, mt = state
+    dd_n, dd_t, dphi_n, dphi_t = increments
+    return maxwell_apply(fn, ft, mn, mt, dd_n, dd_t, dphi_n, dphi_t, c)
