@@ -29,6 +29,25 @@ particle weights (w_p <- w_p lambda_p / max lambda, levelling the
 particles' bounds) keep the smallest bound seen. So the step
 2 / sqrt(bound) is never above 2 / w_max, whatever the refinement does.
 
+*Streamed.* Nothing is held per bond but its row, its moduli (and the
+laws' viscous rates) and its place in the particles' lists of bond ends,
+some 40 B: each sweep (one per refinement, plus the
+first) goes particle by particle in compiled code
+(systems.kernels.timestep.block_sweep), building each bond end's block in
+closed form in the bond frame, where the 12 x 12 block splits into the
+axial pair, the torsion pair and two mirror-image shear-bending planes of
+2 x 2 blocks (|Q|_L, |Q|_R of a plane's 2 x 2 coupling as
+(Q Q^T + det Q I) / sqrt(|Q|_F^2 + 2 det Q), det Q >= 0), and each
+lambda_max(M_p) by a warm-started Rayleigh-Ritz certified by an L D L^T
+factorisation (Newton from above on det(mu I - M_p), then LAPACK, where
+that fails): the dense 12 x 12 blocks, SVDs and eigvalsh to round-off.
+A sweep costs some 0.3 to 1 us of one core per bond (more where near
+symmetries cluster the top eigenvalues of M_p: a lattice), so the default
+refinement (:data:`ITERATIONS`) is cut where the live bonds times the
+sweeps would pass :data:`SWEEP_BONDS`: in full up to 48,000 bonds, none
+from 1e6 (a 70^3 block, whose bound 40 refinements leave as it is, to
+4e-16: its top particle is deep inside).
+
 *Known unstable.* Every A_b is positive semi-definite, so
 A >= A_b and w_max^2 >= lambda_max(A_b) for each bond: a dt above
 min_b 2 / sqrt(lambda_max(A_b)) (the bond's own two-body modes, from its
@@ -89,8 +108,13 @@ import numpy as np
 
 from viscobond.engine.table import TableError
 
-#: bonds per chunk (12 x 12 blocks of ~1.2 kB each for the estimate; some
-#: 100 B each for the streamed refusal check)
+#: the default reweighting steps of the block bound
+ITERATIONS = 40
+#: the most live bonds x sweeps (one more than the reweightings) the default
+#: spends (a sweep costs some 0.3 to 1 us of one core per bond)
+SWEEP_BONDS = 2_000_000
+#: bonds per chunk of the laws' declarations (moduli, viscous limits) and of
+#: the refusal check (some 100 B each)
 CHUNK = 65_536
 
 
@@ -191,15 +215,22 @@ def bond_blocks(rc, k_a, k_s, k_b, k_tor, scale):
     return np.matmul(DS.transpose(0, 2, 1), np.matmul(C, DS))
 
 
-def _polar(blocks):
-    """The matrix moduli |Q|_L = U S U^T, |Q|_R = V S V^T of each block's
-    coupling Q = A_b[:6, 6:] = U S V^T."""
-    U, sv, Vt = np.linalg.svd(blocks[:, :6, 6:])
-    return (np.einsum("bik,bk,bjk->bij", U, sv, U), np.einsum("bki,bk,bkj->bij", Vt, sv, Vt))
+def _geometry(bonds, p, live):
+    """The arguments the streamed kernels share (systems.kernels.timestep:
+    :func:`~systems.kernels.timestep.adjacency` of the live bonds, then
+    positions, the bond table's ends, rows, radii and lengths); the
+    per-particle lists of bond ends are the only per-bond array built."""
+    from viscobond.systems.kernels.timestep import adjacency
+
+    entries = np.empty(2 * len(live), np.int32 if 2 * len(live) < 2**31 else np.int64)
+    offsets = adjacency(bonds.i, bonds.j, live, len(p), entries)
+    return (offsets, entries, p.position, bonds.i, bonds.j, live, bonds.radius,
+            bonds.length_init)
 
 
-def block_bound(blocks, i, j, n_particles, iterations):
-    """Certified upper bound of lambda_max(sum_b A_b) from the 12 x 12 blocks.
+def block_bound(geometry, a_coef, g_coef, mode, st, sr, iterations):
+    """Certified upper bound of lambda_max(sum_b A_b), streamed particle by
+    particle (:func:`~systems.kernels.timestep.block_sweep`).
 
     With A_b = [[P, Q], [Q^T, R]] and Q = U S V^T, for any t > 0
     [[t U S U^T, -Q], [-Q^T, V S V^T / t]] = X X^T >= 0
@@ -210,34 +241,40 @@ def block_bound(blocks, i, j, n_particles, iterations):
     exact for a free pair and for the axial modes of a long chain). Any
     t_b = w_j / w_i is valid; the weights w are refined ``iterations``
     times (w_p <- w_p lambda_p / max lambda, levelling the particles) and
-    the smallest bound seen is returned with its particle, that particle's
-    top eigenvector (6,) and the index of the bond contributing most to it.
+    the smallest bound seen is returned with its particle and the weights
+    that gave it (None where the bound is 0). ``a_coef``, ``g_coef``
+    (live bonds,): E and G (``mode`` 0) or dashpot coefficients (1);
+    ``geometry``: :func:`_geometry`. Streamed (the module docstring): per
+    particle its weight, the weights it gets and its warm-start vector
+    (6,), nothing per bond.
     """
-    QL, QR = _polar(blocks)
-    w = np.ones(n_particles)
-    best = (np.inf, -1, None, None)
+    from viscobond.systems.kernels.timestep import block_sweep
+
+    n = len(st)
+    w, w_new, lam, v = np.ones(n), np.empty(n), np.empty(n), np.zeros((n, 6))
+    best, top, best_w = math.inf, -1, None
     for _ in range(iterations + 1):
-        t = np.clip(w[j] / w[i], 1e-8, 1e8)[:, None, None]
-        left, right = blocks[:, :6, :6] + t * QL, blocks[:, 6:, 6:] + QR / t
-        M = np.zeros((n_particles, 6, 6))
-        np.add.at(M, i, left)
-        np.add.at(M, j, right)
-        lam = np.linalg.eigvalsh(M)[:, -1]
-        top = int(np.argmax(lam))
-        if lam[top] < best[0]:
-            best = (float(lam[top]), top, left, right)
-        if not lam[top] > 0:
+        block_sweep(*geometry, a_coef, g_coef, mode, st, sr, w, v, lam, w_new)
+        k = int(np.argmax(lam))
+        if lam[k] < best:
+            best, top, best_w = float(lam[k]), k, w.copy()
+        if not lam[k] > 0:
             break
-        w = np.maximum(w * lam / lam[top], 1e-8)
-    bound, top, left, right = best
-    if not bound > 0:
-        return 0.0, -1, None, -1
-    Mtop = np.zeros((6, 6))
-    Mtop += left[i == top].sum(axis=0) + right[j == top].sum(axis=0)
-    vec = np.linalg.eigh(Mtop)[1][:, -1]
-    share = np.where(i == top, np.einsum("k,bkl,l->b", vec, left, vec), 0.0) + \
-        np.where(j == top, np.einsum("k,bkl,l->b", vec, right, vec), 0.0)
-    return bound, top, vec, int(np.argmax(share))
+        np.divide(w_new, lam[k], out=w)
+        np.maximum(w, 1e-8, out=w)
+    if not best > 0:
+        return 0.0, -1, None
+    return best, top, best_w
+
+
+def _limiting(geometry, a_coef, g_coef, st, sr, particle, w):
+    """The top eigenvector (6,) of the limiting particle's M_p and the live
+    bond that adds most to it."""
+    from viscobond.systems.kernels.timestep import largest_share, particle_block
+
+    M = particle_block(particle, *geometry, a_coef, g_coef, 0, st, sr, w)
+    vec = np.ascontiguousarray(np.linalg.eigh(M)[1][:, -1])
+    return vec, int(largest_share(particle, vec, *geometry, a_coef, g_coef, 0, st, sr, w))
 
 
 def _viscous_step(w2, rate):
@@ -255,7 +292,7 @@ def bond_laws(scene):
     return [s.law for s in scene.pipeline if isinstance(s, BondForce)]
 
 
-def critical_timestep(scene, law=None, iterations: int = 40) -> CriticalStep:
+def critical_timestep(scene, law=None, iterations: int | None = None) -> CriticalStep:
     """Estimate leapfrog's critical step [s] of a bonded scene.
 
     The estimate is never above the true stability limit of the linearised
@@ -270,8 +307,10 @@ def critical_timestep(scene, law=None, iterations: int = 40) -> CriticalStep:
     law : bond law, optional
         The law to assume; default: those of the pipeline's BondForce systems
         (a pipeline without one and no ``law`` has nothing to estimate).
-    iterations : int
+    iterations : int, optional
         Reweighting steps refining the bound (0: the unweighted block bound).
+        Default: :data:`ITERATIONS`, fewer where the live bonds times the
+        sweeps (one more) would pass :data:`SWEEP_BONDS`.
 
     Returns
     -------
@@ -306,24 +345,29 @@ def critical_timestep(scene, law=None, iterations: int = 40) -> CriticalStep:
     >>> round(dt / (2 * np.sqrt(p.mass[1] / k_a)), 12), dt.branch, dt.bond
     (1.0, 'translational', 0)
     """
-    ns = _bonded(scene, law)
-    bound, particle, vec, limiting = block_bound(ns.blocks, ns.i, ns.j, ns.n_particles,
-                                                 int(iterations))
+    laws, bonds, p, live, st, sr = _setup(scene, law)
+    if iterations is None:
+        iterations = min(ITERATIONS, max(0, SWEEP_BONDS // len(live) - 1))
+    moduli, viscous_limits, unstable = _declared(laws, bonds, p, live, st, sr)
+    geometry = _geometry(bonds, p, live)
+    bound, particle, w = block_bound(geometry, *moduli, 0, st, sr, int(iterations))
     if not bound > 0:
         raise ValueError("critical_timestep: nothing to estimate from: every bonded degree of "
                          "freedom is fixed (prescribed); give dt explicitly")
+    vec, limiting = _limiting(geometry, *moduli, st, sr, particle, w)
     rotational = float(np.sum(vec[3:] ** 2)) > 0.5
     elastic = 2.0 / math.sqrt(bound)
-    unstable, unstable_bond, unstable_branch = unstable_step(scene, law)
-    viscous, viscous_bond = _viscous(ns, bound, int(iterations))
+    unstable, unstable_bond, unstable_branch = _checked(unstable)
+    viscous, viscous_bond = _viscous(viscous_limits, geometry, st, sr, live, bound,
+                                     int(iterations))
     info = dict(elastic=elastic, viscous=viscous, unstable_above=unstable,
                 unstable_bond=unstable_bond, unstable_branch=unstable_branch,
                 w_max_bound=math.sqrt(bound))
     if viscous < elastic:
         return CriticalStep(viscous, branch="viscous", bond=viscous_bond,
-                            particle=int(scene.tables["bonds"].i[viscous_bond]), **info)
+                            particle=int(bonds.i[viscous_bond]), **info)
     return CriticalStep(elastic, branch="rotational" if rotational else "translational",
-                        bond=int(ns.live[limiting]), particle=int(particle), **info)
+                        bond=int(live[limiting]), particle=int(particle), **info)
 
 
 def unstable_step(scene, law=None):
@@ -333,24 +377,35 @@ def unstable_step(scene, law=None):
     Streamed over chunks of :data:`CHUNK` bonds in closed form
     (:func:`~systems.kernels.timestep.pair_modes`), so its memory does not
     grow with the bonds beyond one chunk's columns."""
-    from viscobond.systems.kernels.timestep import pair_modes
-
     laws, bonds, p, live, st, sr = _setup(scene, law)
     best = (math.inf, -1, "translational")
     for s in range(0, len(live), CHUNK):
         ns = _chunk(laws, bonds, p, live[s:s + CHUNK], st, sr)
-        w2, rotational = pair_modes(p.position, ns.i, ns.j, ns.k_a, ns.k_s, ns.k_b, ns.k_tor,
-                                    st, sr)
-        b = int(np.argmax(w2))
-        if w2[b] > 0 and 2.0 / math.sqrt(w2[b]) < best[0]:
-            best = (2.0 / math.sqrt(w2[b]), int(ns.live[b]),
-                    "rotational" if rotational[b] else "translational")
-        known = [known for _, known in _rates(ns, None, 0)]
-        if known:
-            known = np.min(known, axis=0)
-            b = int(np.argmin(known))
-            if known[b] < best[0]:
-                best = (float(known[b]), int(ns.live[b]), "viscous")
+        best = _unstable(ns, p, st, sr, _limits(ns), best)
+    return _checked(best)
+
+
+def _unstable(ns, p, st, sr, limits, best):
+    """``best`` (dt, bond, branch) of :func:`unstable_step` updated with the
+    chunk ``ns`` and its :func:`_limits`."""
+    from viscobond.systems.kernels.timestep import pair_modes
+
+    w2, rotational = pair_modes(p.position, ns.i, ns.j, ns.k_a, ns.k_s, ns.k_b, ns.k_tor, st, sr)
+    b = int(np.argmax(w2))
+    if w2[b] > 0 and 2.0 / math.sqrt(w2[b]) < best[0]:
+        best = (2.0 / math.sqrt(w2[b]), int(ns.live[b]),
+                "rotational" if rotational[b] else "translational")
+    known = [known for _, _, known in limits]
+    if known:
+        known = np.min(known, axis=0)
+        b = int(np.argmin(known))
+        if known[b] < best[0]:
+            best = (float(known[b]), int(ns.live[b]), "viscous")
+    return best
+
+
+def _checked(best):
+    """``best`` of :func:`unstable_step`, or ValueError where no bond gave one."""
     if best[1] < 0:
         raise ValueError("critical_timestep: nothing to estimate from: every bonded degree of "
                          "freedom is fixed (prescribed); give dt explicitly")
@@ -414,6 +469,7 @@ def _chunk(laws, bonds, p, live, st, sr):
     moduli = [law_.moduli(ns) for law_ in laws]
     E = np.max([m[0] for m in moduli], axis=0)  # several laws on one table: the stiffest
     G = np.max([m[1] for m in moduli], axis=0)
+    ns.E, ns.G = E, G
     ns.k_a, ns.k_s = E * ns.A / ns.L, G * ns.A / ns.L
     ns.k_b, ns.k_tor = E * I2 / ns.L, G * 2 * I2 / ns.L
     ns.trans_free = ~p.fixed_translation[i] | ~p.fixed_translation[j]
@@ -422,56 +478,75 @@ def _chunk(laws, bonds, p, live, st, sr):
     return ns
 
 
-def _bonded(scene, law):
-    """The intact bonds' data, scales and mass-normalised 12 x 12 blocks."""
-    laws, bonds, p, live, st, sr = _setup(scene, law)
-    ns = _chunk(laws, bonds, p, live, st, sr)
-    i, j = ns.i, ns.j
-    per_particle = np.concatenate([np.repeat(st[:, None], 3, 1), np.repeat(sr[:, None], 3, 1)], 1)
-    dof = np.concatenate([6 * i[:, None] + np.arange(6), 6 * j[:, None] + np.arange(6)], 1)
-    ns.scale = per_particle.reshape(-1)[dof]
-    ns.rc = p.position[j] - p.position[i]
-    ns.blocks = np.empty((len(live), 12, 12))
+def _declared(laws, bonds, p, live, st, sr):
+    """What the laws declare over the live bonds, chunk by chunk: ((E, G)
+    (live bonds,) [Pa], the stiffest where several laws share the table),
+    (the largest Relaxing rate (live bonds,) [1/s] or None, the Dashpot
+    coefficients [N s/m], one (live bonds,) array per dashpot), and on the
+    way :func:`unstable_step`'s (dt, bond, branch)."""
+    E, G = np.empty(len(live)), np.empty(len(live))
+    rate, dashpots = None, None
+    unstable = (math.inf, -1, "translational")
     for s in range(0, len(live), CHUNK):
         c = slice(s, s + CHUNK)
-        ns.blocks[c] = bond_blocks(ns.rc[c], ns.k_a[c], ns.k_s[c], ns.k_b[c], ns.k_tor[c],
-                                   ns.scale[c])
-    return ns
+        ns = _chunk(laws, bonds, p, live[c], st, sr)
+        E[c], G[c] = ns.E, ns.G
+        limits = _limits(ns)
+        unstable = _unstable(ns, p, st, sr, limits, unstable)
+        rates = [values for kind, values, _ in limits if kind is Relaxing]
+        coefficients = [values for kind, values, _ in limits if kind is Dashpot]
+        if dashpots is None:
+            rate = np.empty(len(live)) if rates else None
+            dashpots = [np.empty(len(live)) for _ in coefficients]
+        if len(coefficients) != len(dashpots) or (rate is None) != (not rates):
+            raise TypeError("critical_timestep: the laws' timestep_limits changed from one "
+                            "chunk of bonds to the next")
+        if rates:
+            rate[c] = np.max([np.broadcast_to(r, (len(ns.live),)) for r in rates], axis=0)
+        for d, values in zip(dashpots, coefficients):
+            d[c] = values
+    return (E, G), (rate, dashpots), unstable
 
 
-def _rates(ns, bound, iterations):
-    """Per viscous limit the laws declare (``law.timestep_limits(ns)``:
-    :class:`Relaxing` or :class:`Dashpot`): (rate per bond for the estimate
-    (None unless ``bound`` is given), known-unstable step per bond)."""
+def _limits(ns):
+    """Per viscous limit the laws declare over the chunk ``ns``
+    (``law.timestep_limits(ns)``): (Relaxing or Dashpot, its rate [1/s] or
+    coefficient [N s/m] per bond, the known-unstable step per bond [s])."""
     i, j, st = ns.i, ns.j, ns.st
     out = []
     for law in ns.laws:
         for limit in law.timestep_limits(ns):
             if isinstance(limit, Relaxing):
-                out.append((limit.rate, _viscous_step(limit.w2_known, limit.rate)))
+                out.append((Relaxing, limit.rate, _viscous_step(limit.w2_known, limit.rate)))
             elif isinstance(limit, Dashpot):
                 c = limit.coefficient
-                gamma = None
-                if bound is not None:
-                    zero = np.zeros_like(c)
-                    dblocks = bond_blocks(ns.rc, c, c, zero, zero, ns.scale)
-                    gamma = np.full(len(c), block_bound(dblocks, i, j, ns.n_particles,
-                                                        iterations)[0])
-                out.append((gamma, _viscous_step(ns.w2_axial, c * (st[i] ** 2 + st[j] ** 2))))
+                out.append((Dashpot, c, _viscous_step(ns.w2_axial,
+                                                      c * (st[i] ** 2 + st[j] ** 2))))
             else:
                 raise TypeError(f"critical_timestep: {law!r}.timestep_limits gave {limit!r}, "
                                 f"not a Relaxing or a Dashpot")
     return out
 
 
-def _viscous(ns, bound, iterations):
-    """The estimate's viscous step and its bond (inf, -1 if none)."""
-    rates = [rate for rate, _ in _rates(ns, bound, iterations)]
-    if not rates:
+def _viscous(limits, geometry, st, sr, live, bound, iterations):
+    """The estimate's viscous step and its bond (inf, -1 if none): per bond
+    the fastest of the Relaxing rates and the dashpots' gamma (each the
+    certified block bound of its dashpot matrix, one value for all bonds),
+    paired with the elastic ``bound``."""
+    rate, dashpots = limits
+    if rate is None and not dashpots:
         return math.inf, -1
-    rate = np.max(rates, axis=0)
-    steps = _viscous_step(bound, rate)
-    b = int(np.argmin(steps))
-    if rate[b] > 0 and steps[b] < 2.0 / math.sqrt(bound):
-        return float(steps[b]), int(ns.live[b])
+    gamma = max((block_bound(geometry, c, c, 1, st, sr, iterations)[0] for c in dashpots),
+                default=0.0)
+    best, bond, best_rate = math.inf, -1, 0.0
+    for s in range(0, len(live), CHUNK):
+        c = slice(s, s + CHUNK)
+        r = np.full(len(live[c]), gamma) if rate is None else (
+            np.maximum(rate[c], gamma) if dashpots else rate[c])
+        steps = _viscous_step(bound, r)
+        b = int(np.argmin(steps))
+        if steps[b] < best:
+            best, bond, best_rate = float(steps[b]), s + b, float(r[b])
+    if best_rate > 0 and best < 2.0 / math.sqrt(bound):
+        return best, int(live[bond])
     return math.inf, -1

@@ -53,8 +53,13 @@ resident memory of a subprocess that builds and steps the largest size
 (at least 16^3, below which the interpreter's own allocations show): the
 growth of VmRSS over the RSS after imports and warm-up, and the peak
 growth (VmHWM, reset after the warm-up, with and without the one-off
-refusal check); in full mode 30^3 at 1 thread (numba.set_num_threads,
-restored after) for the parallel speed-up, run for ``PEER_STEPS`` steps
+refusal check); in the same subprocess, on the same block (70^3, 1.01e6
+bonds in full mode; smoke: 16^3), the time-step estimate's cost (issue
+18): the wall time of ``critical_timestep`` and of the refusal check
+(``engine.timestep.unstable_step``) and their peak RSS growth per bond
+(VmHWM reset before them), against :data:`TIMESTEP_LIMITS`; in full mode
+30^3 at 1 thread (numba.set_num_threads, restored after) for the parallel
+speed-up, run for ``PEER_STEPS`` steps
 to give the kinetic energy the peers are compared with; and, last (so
 nothing overlaps), the peers when installed (studies.peers.available()):
 YADE with 1 and 2 threads and LAMMPS with 1 and 2 ranks, each in its own
@@ -106,6 +111,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import gc
+import importlib.util
 import json
 import math
 import os
@@ -150,6 +156,9 @@ MIN_CHUNK = 20
 FIT_BONDS = (1e4, 1.1e6)
 #: the memory targets [bytes per bond, bytes per particle] the tables are compared with
 MEMORY_LIMITS = (500, 300)
+#: issue 18's targets for critical_timestep + the refusal check on the memory
+#: probe's block (70^3 in full mode): seconds together, peak bytes per bond
+TIMESTEP_LIMITS = (2.0, 100)
 #: seed of the shuffled particle and bond order of the locality check
 SHUFFLE = 1
 #: (label, peer, threads or ranks)
@@ -371,7 +380,31 @@ def probe(n=None):
         s.run(steps=0, dt=peers.DT, progress=False)  # now the one-off refusal check
         out.update(bonds=len(s.bonds), particles=len(s.particles), rss_growth=rss - base,
                    peak_growth=peak - base, peak_growth_check=_status()[1] - base)
+        out.update(timestep_cost(s))
     print(json.dumps(out))
+
+
+def timestep_cost(s):
+    """In the probe subprocess, on its built block ``s`` (the estimate's
+    kernels loaded on a 4^3 block first): the wall time of critical_timestep and of the refusal
+    check (engine.timestep.unstable_step, what Scene.run checks) and the
+    growth of VmHWM over the RSS before them (reset first), per the issue
+    18 targets :data:`TIMESTEP_LIMITS`."""
+    from viscobond.engine.timestep import critical_timestep, unstable_step
+
+    critical_timestep(scene(4))  # loads its kernels (the target is after the compile)
+    gc.collect()
+    _release()
+    reset = _reset_peak()
+    base = _status()[0]
+    start = perf_counter()
+    estimate = critical_timestep(s)
+    middle = perf_counter()
+    unstable_step(s)
+    end = perf_counter()
+    return dict(timestep_critical_s=middle - start, timestep_refusal_s=end - middle,
+                timestep_peak_growth=_status()[1] - base, timestep_peak_reset=reset,
+                timestep_estimate_s=float(estimate), timestep_branch=estimate.branch)
 
 
 def run_probe(n=None, fresh_cache=False, timeout=1800):
@@ -626,6 +659,59 @@ def profiles(block_row, steps, smoke, timed):
     return cases, (pair["step_s"], pair["run_s"])
 
 
+#: the laws' comparison: block size, steps per round, rounds (full, smoke); the
+#: material's relaxation times in steps: Maxwell's eta / E, Burgers' Kelvin
+#: arm eta_K / E_K (E_K = E): every law's update does its viscous work
+LAW_RUN = ((30, 100, 5), (8, 20, 2))
+LAW_TAU_STEPS, KELVIN_TAU_STEPS = 1e3, 3e3
+#: the guide's law written in a user's script (docs/examples, in a checkout)
+ZENER = Path(__file__).resolve().parents[1] / "docs" / "examples" / "zener.py"
+
+
+def _laws():
+    """(name, law) of every built-in law at finite viscosity, and the guide's
+    Zener (a law defined outside the package) where the checkout has it."""
+    from viscobond.systems.bond_laws import Burgers, Elastic, KelvinVoigt
+
+    laws = [("Maxwell", Maxwell(relaxation="exponential")), ("Elastic", Elastic()),
+            ("KelvinVoigt", KelvinVoigt()), ("Burgers", Burgers(relaxation="exponential")),
+            ("Burgers relax_moments", Burgers(relaxation="exponential", relax_moments=True))]
+    if ZENER.exists():
+        spec = importlib.util.spec_from_file_location("zener", ZENER)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules["zener"] = module
+        spec.loader.exec_module(module)
+        laws.append(("Zener (user script)", module.Zener(relaxed=0.5)))
+    return laws
+
+
+def law_rates(n, steps, rounds):
+    """Bond updates per second of the n^3 block (the benchmark's scene,
+    finite viscosity, breakage on) for every law of :func:`_laws`, timed in
+    interleaved rounds; returns (names, median rates, the plans' fused systems)."""
+    laws = _laws()
+    scenes = []
+    for name, law in laws:
+        s = peers.viscobond_scene(n, 0, law=law)
+        E = s.bonds.young
+        s.bonds.viscosity = E * LAW_TAU_STEPS * peers.DT
+        s.bonds.kelvin_young = E
+        s.bonds.kelvin_viscosity = E * KELVIN_TAU_STEPS * peers.DT
+        s.bonds.sigma_max = STRENGTH
+        s.bonds.tau_max = STRENGTH
+        s.pipeline = default_pipeline(s, law=law)
+        s.run(steps=2, dt=peers.DT, progress=False)  # compile or load the pass, checks
+        scenes.append(s)
+    rates = [[] for _ in laws]
+    for _ in range(rounds):
+        for k, s in enumerate(scenes):
+            start = perf_counter()
+            s.run(steps=steps, dt=peers.DT, progress=False, insist=True)
+            rates[k].append(len(s.bonds) * steps / (perf_counter() - start))
+    fused = [", ".join(a.name for a in s.plan(show=False).active) for s in scenes]
+    return [name for name, _ in laws], [float(np.median(r)) for r in rates], fused
+
+
 def _load():
     """The 1-minute load average (others' work shares the CPUs), nan where unknown."""
     return os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
@@ -664,8 +750,9 @@ def run(out=".", smoke=False):
     ``case_step_s`` (the profiled run's), ``case_timed_step_s``; (case,
     case_system) ``case_system_s``, ``case_share``.
     attrs: threads, machine, scene and law, plan and fused system, scaling
-    exponent, numpy, shuffled-order, one-thread, JIT and memory results, ratios;
-    the chain's, the impact's and the two spheres' results and ratios.
+    exponent, numpy, shuffled-order, one-thread, JIT, memory and time-step
+    estimate results, ratios; the chain's, the impact's and the two spheres'
+    results and ratios.
     """
     os.makedirs(out, exist_ok=True)
     clock = perf_counter()
@@ -696,6 +783,9 @@ def run(out=".", smoke=False):
              "impact 1": _median(impact["rounds"][row(IMPACT_RUNS, "viscobond 1 thread")]),
              "impact 2": _median(impact["rounds"][row(IMPACT_RUNS, "viscobond 2 threads")])}
     cases, (pair_step, pair_run) = profiles(at, steps, smoke, timed)
+    law_n, law_steps, law_rounds = LAW_RUN[mode]
+    print(f"benchmark: laws, {law_n}^3", file=sys.stderr)
+    law_names, law_rate, law_plans = law_rates(law_n, law_steps, law_rounds)
     elapsed = perf_counter() - clock
 
     ds = _dataset(rows, numpy_diffs, table)
@@ -744,12 +834,28 @@ def run(out=".", smoke=False):
         peak_rss_growth_per_bond=memory["peak_growth"] / nb_max,
         peak_rss_growth_per_bond_with_check=memory["peak_growth_check"] / nb_max,
         peak_rss_reset=int(memory["peak_reset"]),
+        timestep_critical_s=memory["timestep_critical_s"],
+        timestep_refusal_s=memory["timestep_refusal_s"],
+        timestep_total_s=memory["timestep_critical_s"] + memory["timestep_refusal_s"],
+        timestep_peak_rss_growth_per_bond=memory["timestep_peak_growth"] / nb_max,
+        timestep_peak_rss_reset=int(memory["timestep_peak_reset"]),
+        timestep_estimate_s=memory["timestep_estimate_s"],
+        timestep_branch=memory["timestep_branch"],
+        timestep_limit_s=TIMESTEP_LIMITS[0], timestep_limit_bytes_per_bond=TIMESTEP_LIMITS[1],
         rss_over_limits=memory["rss_growth"] / (MEMORY_LIMITS[0] * nb_max
                                                 + MEMORY_LIMITS[1] * np_max),
         memory_limit_bytes_per_bond=MEMORY_LIMITS[0],
         memory_limit_bytes_per_particle=MEMORY_LIMITS[1],
         **_scenes_attrs(ds, impact, steps, ROUNDS[mode], pair_step, pair_run),
         wall_time_s=elapsed)
+    ds = ds.assign_coords(law=law_names)
+    ds["law_bond_updates_per_s"] = ("law", np.array(law_rate), {
+        "long_name": f"the {law_n}^3 block with each law (finite viscosity), {threads} threads"})
+    ds["law_over_maxwell"] = ("law", np.array(law_rate) / law_rate[0],
+                              {"long_name": "the law's rate / Maxwell's"})
+    ds["law_plan"] = ("law", law_plans)
+    ds.attrs.update(law_size=law_n, law_steps=law_steps, law_rounds=law_rounds,
+                    law_tau_steps=LAW_TAU_STEPS, law_kelvin_tau_steps=KELVIN_TAU_STEPS)
     ds["viscobond_over_peer"] = ("peer", rate / ds.peer_bond_updates_per_s.values,
                                  {"long_name": f"viscobond's rate at {compare}^3 "
                                                f"({threads} threads) / the peer's"})
@@ -1028,6 +1134,20 @@ def _summary(ds):
           f"{a['memory_limit_bytes_per_particle']} B/particle), peak "
           f"{a['peak_rss_growth_per_bond']:.0f} B/bond, with the refusal check "
           f"{a['peak_rss_growth_per_bond_with_check']:.0f} B/bond")
+    print(f"  time-step estimate at {a['memory_size']}^3 (the memory subprocess): "
+          f"critical_timestep {a['timestep_critical_s']:.2f} s + refusal check "
+          f"{a['timestep_refusal_s']:.2f} s = {a['timestep_total_s']:.2f} s (target < "
+          f"{a['timestep_limit_s']:g} s), peak RSS growth "
+          f"{a['timestep_peak_rss_growth_per_bond']:.0f} B/bond (target < "
+          f"{a['timestep_limit_bytes_per_bond']} B/bond); dt {a['timestep_estimate_s']:.6g} s "
+          f"({a['timestep_branch']})")
+    print(f"  bond laws at {a['law_size']}^3, finite viscosity (eta / E = "
+          f"{a['law_tau_steps']:g} dt), {a['threads']} threads, median of {a['law_rounds']} "
+          f"interleaved rounds of {a['law_steps']} steps:")
+    for k in range(ds.sizes["law"]):
+        d = ds.isel(law=k)
+        print(f"    {str(d.law.values):<24}{float(d.law_bond_updates_per_s):12.3g} bond upd/s"
+              f"{float(d.law_over_maxwell):8.2f} x Maxwell   plan: {d.law_plan.values}")
     print(f"  particles and bonds shuffled at {n}^3: {1e3 * a['shuffled_step_s']:.2f} ms/step "
           f"against {1e3 * a['ordered_step_s']:.2f} in order (x{a['shuffled_over_ordered']:.2f}, "
           f"alternating chunks); kinetic energies agree to "

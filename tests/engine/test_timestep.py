@@ -18,7 +18,7 @@ from viscobond.engine import NonFiniteError, Scene, critical_timestep, default_p
 from viscobond.studies.analysis import bond_stiffness
 from viscobond.studies.stability import light_spheres
 from viscobond.systems.bond_laws import Maxwell
-from viscobond.testing import chain, lattice
+from viscobond.testing import block, chain, lattice
 
 
 # -- the exact linearised reference -------------------------------------------------
@@ -336,7 +336,6 @@ def test_closed_form_pair_modes_equal_the_12_by_12_eigenproblem(make):
     eigenvalue is separated from the next but one (the shear-bending mode
     is double: its two copies, across e2 and e3, have the same rotation
     share, so any vector of their plane gives the same branch)."""
-    from viscobond.engine import timestep
     from viscobond.systems.kernels.timestep import pair_modes
 
     p, b = make()
@@ -346,7 +345,7 @@ def test_closed_form_pair_modes_equal_the_12_by_12_eigenproblem(make):
             p.fixed_translation[:] = rng.random(len(p)) < 0.25
             p.fixed_rotation[:] = rng.random(len(p)) < 0.25
             p.position = p.position + rng.normal(0, 2e-5, p.position.shape)
-        ns = timestep._bonded(scene_of(p, b, Maxwell("exponential")), None)
+        ns = dense_blocks(scene_of(p, b, Maxwell("exponential")))
         w2_ref, modes = np.linalg.eigh(ns.blocks)
         st = np.where(p.fixed_translation, 0.0, 1 / np.sqrt(p.mass))
         sr = np.where(p.fixed_rotation, 0.0, 1 / np.sqrt(p.inertia))
@@ -357,3 +356,194 @@ def test_closed_form_pair_modes_equal_the_12_by_12_eigenproblem(make):
         want = np.sum(modes[:, [3, 4, 5, 9, 10, 11], -1] ** 2, axis=1) > 0.5
         assert separated.any()
         np.testing.assert_array_equal(rotational[separated], want[separated])
+
+
+# -- the streamed bound against the dense one it replaced -------------------------------------
+def dense_blocks(scene, law=None):
+    """The live bonds' columns and their mass-normalised 12 x 12 blocks, all
+    held at once (the dense implementation engine.timestep streamed)."""
+    from viscobond.engine import timestep
+
+    laws, bonds, p, live, st, sr = timestep._setup(scene, law)
+    ns = timestep._chunk(laws, bonds, p, live, st, sr)
+    per_particle = np.concatenate([np.repeat(st[:, None], 3, 1), np.repeat(sr[:, None], 3, 1)], 1)
+    dof = np.concatenate([6 * ns.i[:, None] + np.arange(6), 6 * ns.j[:, None] + np.arange(6)], 1)
+    ns.scale = per_particle.reshape(-1)[dof]
+    ns.rc = p.position[ns.j] - p.position[ns.i]
+    ns.blocks = timestep.bond_blocks(ns.rc, ns.k_a, ns.k_s, ns.k_b, ns.k_tor, ns.scale)
+    return ns
+
+
+def dense_block_bound(blocks, i, j, n_particles, iterations):
+    """The dense block bound: (bound, particle, top eigenvector, bond index)."""
+    U, sv, Vt = np.linalg.svd(blocks[:, :6, 6:])
+    QL = np.einsum("bik,bk,bjk->bij", U, sv, U)
+    QR = np.einsum("bki,bk,bkj->bij", Vt, sv, Vt)
+    w = np.ones(n_particles)
+    best = (np.inf, -1, None, None)
+    for _ in range(iterations + 1):
+        t = np.clip(w[j] / w[i], 1e-8, 1e8)[:, None, None]
+        left, right = blocks[:, :6, :6] + t * QL, blocks[:, 6:, 6:] + QR / t
+        M = np.zeros((n_particles, 6, 6))
+        np.add.at(M, i, left)
+        np.add.at(M, j, right)
+        lam = np.linalg.eigvalsh(M)[:, -1]
+        top = int(np.argmax(lam))
+        if lam[top] < best[0]:
+            best = (float(lam[top]), top, left, right)
+        if not lam[top] > 0:
+            break
+        w = np.maximum(w * lam / lam[top], 1e-8)
+    bound, top, left, right = best
+    if not bound > 0:
+        return 0.0, -1, None, -1
+    Mtop = left[i == top].sum(axis=0) + right[j == top].sum(axis=0)
+    vec = np.linalg.eigh(Mtop)[1][:, -1]
+    share = np.where(i == top, np.einsum("k,bkl,l->b", vec, left, vec), 0.0) + \
+        np.where(j == top, np.einsum("k,bkl,l->b", vec, right, vec), 0.0)
+    return bound, top, vec, int(np.argmax(share))
+
+
+def dense_estimate(scene, law=None, iterations=40):
+    """(elastic bound, particle, vector, bond row, viscous step, its bond row)."""
+    from viscobond.engine import timestep
+
+    ns = dense_blocks(scene, law)
+    bound, top, vec, k = dense_block_bound(ns.blocks, ns.i, ns.j, ns.n_particles, iterations)
+    rates = []
+    for law_ in ns.laws:
+        for limit in law_.timestep_limits(ns):
+            if isinstance(limit, timestep.Relaxing):
+                rates.append(limit.rate)
+            else:
+                c, zero = limit.coefficient, np.zeros_like(limit.coefficient)
+                dashpot = timestep.bond_blocks(ns.rc, c, c, zero, zero, ns.scale)
+                rates.append(np.full(len(c), dense_block_bound(dashpot, ns.i, ns.j,
+                                                               ns.n_particles, iterations)[0]))
+    viscous, viscous_bond = np.inf, -1
+    if rates:
+        rate = np.max(rates, axis=0)
+        steps = timestep._viscous_step(bound, rate)
+        b = int(np.argmin(steps))
+        if rate[b] > 0 and steps[b] < 2.0 / np.sqrt(bound):
+            viscous, viscous_bond = float(steps[b]), int(ns.live[b])
+    return bound, top, vec, int(ns.live[k]), viscous, viscous_bond
+
+
+def random_cluster(seed=5, n=40):
+    """A random loose cluster: spheres of mixed sizes in a box, bonded where
+    their surfaces are within 0.6 of the smaller radius, some ends fixed,
+    mixed moduli (a heterogeneous scene with no symmetry)."""
+    rng = np.random.default_rng(seed)
+    p = Particles()
+    radius = rng.uniform(0.7e-3, 1.3e-3, n)
+    p.add(position=rng.uniform(0, 7e-3, (n, 3)), radius=radius, density=2500.0)
+    p.fixed_translation[:] = rng.random(n) < 0.1
+    p.fixed_rotation[:] = rng.random(n) < 0.15
+    pairs = [(a, c) for a in range(n) for c in range(a + 1, n)
+             if np.linalg.norm(p.position[a] - p.position[c]) - radius[a] - radius[c]
+             < 0.6 * min(radius[a], radius[c])]
+    b = Bonds.from_pairs(p, pairs, radius_ratio=0.5, young=1e8, poisson=0.3, length="centre")
+    b.young = b.young * rng.uniform(0.5, 2.0, len(b))
+    b.viscosity = b.young * rng.uniform(1e-6, 1e-5, len(b))
+    b.intact[rng.random(len(b)) < 0.1] = False
+    return p, b
+
+
+def jittered_block():
+    """viscobond.testing.block(3): a cubic block whose jitter breaks the
+    lattice's symmetry (its top modes and limiting bond are unique)."""
+    p, b, _ = block(3)
+    return p, b
+
+
+@pytest.mark.parametrize("make", [chain, random_cluster, jittered_block],
+                         ids=["chain", "random cluster", "jittered block"])
+def test_streamed_bound_equals_the_dense_one(make):
+    """critical_timestep (closed-form bond-end blocks, particle by particle,
+    certified warm-started eigenvalues) against the dense 12 x 12 blocks,
+    SVDs and eigvalsh it replaced, with the full reweighting: the elastic
+    bound (exponential Maxwell) and the viscous steps (explicit Maxwell,
+    Kelvin-Voigt's dashpot bound) to 1e-13 (the streamed lambda_max(M_p)
+    are certified to 1e-13 relative, the dense ones are LAPACK's, good to
+    some 1e-15; measured 2e-16 to 2.4e-14), and the same limiting
+    particle, bond, branch and viscous bond."""
+    from viscobond.systems.bond_laws import KelvinVoigt
+
+    p, b = make()
+    if make is not random_cluster:
+        b.viscosity = b.young * 3e-6
+    for law in (Maxwell("exponential"), Maxwell("explicit"), KelvinVoigt()):
+        scene = scene_of(p, b, law)
+        bound, top, vec, bond, viscous, viscous_bond = dense_estimate(scene)
+        estimate = critical_timestep(scene)
+        assert estimate.w_max_bound ** 2 == pytest.approx(bound, rel=1e-13)
+        assert estimate.elastic == pytest.approx(2 / np.sqrt(bound), rel=1e-13)
+        if np.isfinite(viscous):
+            assert estimate.branch == "viscous"
+            assert estimate.viscous == pytest.approx(viscous, rel=1e-13)
+            assert estimate.bond == viscous_bond
+        else:
+            assert estimate.viscous == np.inf
+            assert (estimate.particle, estimate.bond) == (top, bond)
+            assert estimate.branch == ("rotational" if np.sum(vec[3:] ** 2) > 0.5
+                                       else "translational")
+        print(f"{make.__name__}, {law!r}: bound {estimate.w_max_bound ** 2 / bound - 1:.1e}, "
+              f"viscous {estimate.viscous / viscous - 1 if np.isfinite(viscous) else 0:.1e}, "
+              f"{estimate.branch}, particle {estimate.particle}, bond {estimate.bond}")
+
+
+def test_the_default_refinement_is_cut_by_the_sweep_budget(monkeypatch):
+    """Live bonds x sweeps stop at SWEEP_BONDS by default (here 4 sweeps:
+    3 reweightings, where the random cluster's bound is still well above
+    the fully refined one); an explicit ``iterations`` is followed."""
+    from viscobond.engine import timestep
+
+    p, b = random_cluster()
+    scene = scene_of(p, b, Maxwell("exponential"))
+    monkeypatch.setattr(timestep, "SWEEP_BONDS", 4 * int(b.intact.sum()))
+    cut, full = dense_estimate(scene, iterations=3)[0], dense_estimate(scene)[0]
+    assert cut > 1.01 * full
+    assert critical_timestep(scene).w_max_bound ** 2 == pytest.approx(cut, rel=1e-13)
+    assert critical_timestep(scene, iterations=40).w_max_bound ** 2 == pytest.approx(
+        full, rel=1e-13)
+
+
+def test_certified_top_eigenvalue_against_lapack():
+    """systems.kernels.timestep.top_eigenvalue on 6 x 6 positive
+    semi-definite matrices with a separated top, a cluster of three within
+    1e-3 and an exactly double top, warm-started from nothing or from an
+    eigenvector of a lower eigenvalue (a mode crossing): never more than
+    its certified 1e-13 (CERTIFY) from LAPACK's eigvalsh, every path taken."""
+    from viscobond.systems.kernels import timestep as kernels
+
+    rng = np.random.default_rng(0)
+    L, work = np.empty((6, 6)), np.empty((12, 6))
+    worst, paths = 0.0, set()
+    for trial in range(600):
+        Q = np.linalg.qr(rng.normal(size=(6, 6)))[0]
+        ev = np.sort(rng.uniform(0, 1, 6))
+        if trial % 3 == 1:
+            ev[-3:] = ev[-1] * np.array([1 - 1e-3, 1 - 1e-4, 1])
+        elif trial % 3 == 2:
+            ev[-2] = ev[-1]
+        M = (Q * ev) @ Q.T
+        M = 0.5 * (M + M.T)
+        v = Q[:, rng.integers(0, 5)].copy() if trial % 2 else np.zeros(6)
+        lam, how = kernels.top_eigenvalue(M, v, L, work)
+        ref = np.linalg.eigvalsh(M)[-1]
+        worst = max(worst, abs(lam / ref - 1))
+        paths.add(int(how))
+    assert worst <= kernels.CERTIFY, worst
+    assert {0, 2, 3} <= paths, paths
+
+
+def test_streamed_bound_on_a_near_symmetric_lattice():
+    """A lattice moved by 1e-9 m: the top eigenvalues of M_p come in
+    clusters some 1e-6 wide (the warm starts' hard case); the bound as the
+    dense one's to 1e-13."""
+    p, b = lattice(4)
+    p.position = p.position + np.random.default_rng(2).normal(0, 1e-9, p.position.shape)
+    scene = scene_of(p, b, Maxwell("exponential"))
+    bound = dense_estimate(scene)[0]
+    assert critical_timestep(scene).w_max_bound ** 2 == pytest.approx(bound, rel=1e-13)
