@@ -49,6 +49,34 @@ class WallContacts(Table):
     )
 
 
+class MeshContacts(Table):
+    """Candidate particle-triangle contacts: particles within the skin of a
+    triangle of a mesh (see :class:`components.meshes.Meshes`), one row per
+    pair, sorted by (particle, triangle) as built. Of the rows of one
+    particle that touch, ContactForce keeps one per contact point (a sphere
+    on the edge shared by two triangles, or on a vertex of a fan, touches
+    the mesh once; see :func:`systems.kernels.mesh.mesh_contacts`);
+    ``feature`` says which part of its triangle a kept row touches, -1 for
+    the rows not kept. The tangential history moves with the contact from
+    one triangle to the next."""
+
+    name = "mesh_contacts"
+    schema = (
+        Column("particle", dtype=np.int64, doc="particle", check="nonnegative",
+               refers="particles"),
+        Column("triangle", dtype=np.int64, doc="triangle", check="nonnegative",
+               refers="triangles"),
+        _HISTORY,
+        _OVERLAP,
+        Column("force", shape=(3,), unit="N", default=0.0, doc="contact force on the particle"),
+        Column("feature", dtype=np.int64, default=-1,
+               doc="part of the triangle touched: 0 face, 1-3 edges 01, 12, 20, 4-6 corners "
+                   "0, 1, 2; -1 not a contact"),
+        Column("point", shape=(3,), unit="m", default=0.0,
+               doc="closest point of the triangle (of the last step it touched)"),
+    )
+
+
 class Walls(Table):
     """Infinite planes through ``point`` with unit ``normal`` pointing to the
     side where the particles are; each wall is the solid half-space behind

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 
 def default_pipeline(scene, law=None, breakage=True, damping=0.0, gravity=None, loads=(),
-                     recorders=(), contact=None, skin=None):
+                     recorders=(), contact=None, skin=None, servos=()):
     """The standard pipeline, as a list to edit or use::
 
         [NeighbourSearch, ContactForce(contact)], BondKinematics, BondForce(law),
-        [BondBreakage], [Gravity], *loads, [LocalDamping], *recorders,
-        Leapfrog, [WallMotion]
+        [BondBreakage], [Gravity], *loads, *servos, [LocalDamping], *recorders,
+        Leapfrog, [WallMotion], [MeshMotion]
 
     Parameters
     ----------
@@ -26,11 +26,14 @@ def default_pipeline(scene, law=None, breakage=True, damping=0.0, gravity=None, 
     recorders : Recorder systems; they sit after the forces and before the
         integrator, so a sample holds positions and forces of one instant.
     contact : contact law, optional
-        HertzMindlin or LinearSpringDashpot for unbonded contacts (particles
-        and walls); None leaves the neighbour search and contacts out.
+        HertzMindlin or LinearSpringDashpot for unbonded contacts (particles,
+        walls and meshes); None leaves the neighbour search and contacts out.
     skin : float, optional
         Verlet skin [m] of the neighbour search (default: a fifth of the
         smallest particle radius).
+    servos : :class:`systems.servo.Servo` systems; the WallMotion or
+        MeshMotion of the walls or meshes they drive is kept in the plan
+        (``driven=True``) even when nothing moves at the start.
 
     Examples
     --------
@@ -41,6 +44,7 @@ def default_pipeline(scene, law=None, breakage=True, damping=0.0, gravity=None, 
     from viscobond.engine.pipeline import flag
     from viscobond.systems import (BondBreakage, BondForce, BondKinematics, ContactForce, Gravity,
                                    Leapfrog, LocalDamping, NeighbourSearch, WallMotion)
+    from viscobond.systems.contact_force import MeshMotion
 
     pipeline = []
     if contact is not None:
@@ -54,10 +58,15 @@ def default_pipeline(scene, law=None, breakage=True, damping=0.0, gravity=None, 
     if gravity is not None:
         pipeline.append(Gravity(gravity))
     pipeline += list(loads)
+    servos = list(servos)
+    pipeline += servos
     if damping:
         pipeline.append(LocalDamping(damping))
     pipeline += list(recorders)
     pipeline.append(Leapfrog())
+    driven = {getattr(s, "table", None) for s in servos}
     if "walls" in scene.tables:
-        pipeline.append(WallMotion())
+        pipeline.append(WallMotion(driven="walls" in driven))
+    if "meshes" in scene.tables:
+        pipeline.append(MeshMotion(driven="meshes" in driven))
     return pipeline

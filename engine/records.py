@@ -13,9 +13,10 @@ _ROW_DIMS = {(): (), (3,): ("xyz",), (3, 3): ("xyz", "xyz_")}
 #: What a row of each table is: its dimension in files, its name in messages
 #: (underscores as spaces).
 ROWS = {"particles": "particle", "bonds": "bond", "walls": "wall", "contacts": "contact",
-        "wall_contacts": "wall_contact"}
+        "wall_contacts": "wall_contact", "meshes": "mesh", "triangles": "triangle",
+        "mesh_contacts": "mesh_contact"}
 #: Entity dimension of each table a Recorder samples (those of fixed rows).
-ENTITY_DIM = {t: ROWS[t] for t in ("particles", "bonds", "walls")}
+ENTITY_DIM = {t: ROWS[t] for t in ("particles", "bonds", "walls", "meshes", "triangles")}
 
 
 def variable_dims(table: str, column) -> tuple[str, ...]:

@@ -2,12 +2,13 @@
 writing its NetCDF and PNG files into an output folder."""
 
 from viscobond.studies import (benchmark, ballistic, cantilever, compare_laws, compression,
-                               stability, stress, work_precision)
+                               drum, stability, stress, work_precision)
 from viscobond.studies.sweep import sweep  # noqa: F401  (studies.sweep: the function)
 
 #: ``viscobond study NAME`` runs STUDIES[NAME](out=..., smoke=...).
 STUDIES = {"ballistic": ballistic.run, "benchmark": benchmark.run, "cantilever": cantilever.run,
            "compare-laws": compare_laws.run, "compression": compression.run,
+           "drum": drum.run,
            "stability": stability.run, "stress": stress.run, "work-precision": work_precision.run}
 
 #: The study ``viscobond demo`` runs.

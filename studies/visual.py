@@ -19,6 +19,11 @@ not) serve as well. A file that stacks several runs along a dimension of
 (``law``) or a sweep's ``sweep.nc`` (``case``), renders one of them, chosen
 with ``select`` (``--select law=Maxwell-exponential``).
 
+Triangle meshes (:class:`components.meshes.Meshes`) are drawn from the
+Dataset's ``triangle_vertices``, (triangle, corner, xyz) [m] for a mesh that
+does not move or (time, triangle, corner, xyz) at every sample (the drum
+study writes them so), as translucent surfaces with their sharp edges.
+
 Walls are drawn where the run recorded them, sample by sample: the
 ``wall_point`` (time, wall, xyz) of ``Recorder(..., "walls.point")``; walls
 that do not move may give their ``wall_point`` once, (wall, xyz), as
@@ -76,6 +81,9 @@ VIEWS = {"side": (0.0, 0.0), "top": (0.0, 90.0), "iso": (45.0, 30.0)}
 WALL_COLOUR, WALL_EDGE_COLOUR, WALL_OPACITY = "#c08040", "#7a4a1c", 0.35
 #: The opacity of a wall between the camera and the scene (seen from its solid side).
 WALL_VEILED_OPACITY = 0.06
+#: How the triangle meshes look: their fill, and the edges sharper than
+#: MESH_EDGE_ANGLE degrees drawn as lines.
+MESH_COLOUR, MESH_EDGE_COLOUR, MESH_OPACITY, MESH_EDGE_ANGLE = "#5080c0", "#2a4a7a", 0.12, 30.0
 BROKEN_COLOUR, BROKEN_OPACITY = "grey", 0.6
 #: A broken bond's tube, as a share of its radius (``broken="thin"``).
 BROKEN_RADIUS = 0.2
@@ -96,7 +104,9 @@ def geometry(ds, particles=None, bonds=None, walls=None):
         ``bond_radius`` (bond,) [m], empty where the run has no bonds (or
         they were recorded nowhere); ``wall_point`` and ``wall_normal``
         (time, wall, xyz) [m] and [1] at every sample, no walls where the
-        run has none or the Dataset lacks the points or the normals.
+        run has none or the Dataset lacks the points or the normals;
+        ``triangles`` (time, triangle, corner, xyz) [m], the meshes' triangles
+        at every sample (none without ``triangle_vertices``).
     """
     radius = (particles.radius if particles is not None
               else _static(ds, ("radius", "particle_radius"), "particle"))
@@ -116,7 +126,39 @@ def geometry(ds, particles=None, bonds=None, walls=None):
         rb = 0.3 * np.minimum(radius[i], radius[j])
     point, normal = _wall_geometry(ds, walls)
     return SimpleNamespace(radius=radius, i=i, j=j, bond_radius=np.asarray(rb, np.float64),
-                           wall_point=point, wall_normal=normal)
+                           wall_point=point, wall_normal=normal,
+                           triangles=_triangle_geometry(ds))
+
+
+def _triangle_geometry(ds):
+    """``triangle_vertices`` of ``ds`` as (time, triangle, corner, xyz)."""
+    nt = ds.sizes["time"]
+    if "triangle_vertices" not in ds:
+        return np.zeros((nt, 0, 3, 3))
+    var = ds["triangle_vertices"]
+    values = np.asarray(var.values, np.float64)
+    # (corner, xyz) by any names: a Recorder of "triangles.vertices" writes (xyz, xyz_)
+    if var.shape[-2:] != (3, 3) or var.dims[:-2] not in (("triangle",), ("time", "triangle")):
+        raise ValueError(f"studies.visual: triangle_vertices must be (triangle, corner, xyz) "
+                         f"or (time, triangle, corner, xyz), got {var.dims} {var.shape}")
+    if var.dims[0] == "triangle":
+        return np.broadcast_to(values, (nt, *values.shape))
+    return values
+
+
+def triangle_mesh(ds, index, geom=None):
+    """The triangle meshes at sample ``index`` (``pyvista.PolyData``, one
+    triangle per cell, cell data ``triangle``: its row); empty where the
+    Dataset has no ``triangle_vertices``."""
+    geom = geometry(ds) if geom is None else geom
+    corners = geom.triangles[index % ds.sizes["time"]]
+    nt = corners.shape[0]
+    if not nt:
+        return pv.PolyData()
+    faces = np.column_stack([np.full(nt, 3), np.arange(3 * nt).reshape(nt, 3)]).ravel()
+    mesh = pv.PolyData(corners.reshape(-1, 3), faces=faces)
+    mesh.cell_data["triangle"] = np.arange(nt)
+    return mesh
 
 
 def particle_mesh(ds, index, geom=None):
@@ -204,10 +246,12 @@ def export_vtk(ds, folder, name="run", particles=None, bonds=None, select=None, 
     """Write the run as a VTK time series for ParaView: per sample
     ``NAME_particles_KKKK.vtp`` (see :func:`particle_mesh`),
     ``NAME_bonds_KKKK.vtp`` (see :func:`bond_mesh`: cell data ``intact`` 1/0
-    tells the broken bonds) and ``NAME_walls_KKKK.vtp`` (see
+    tells the broken bonds), ``NAME_walls_KKKK.vtp`` (see
     :func:`wall_mesh`: the walls where they were, patches sized to the
-    particles of all samples), collected by ``NAME_particles.pvd``,
-    ``NAME_bonds.pvd`` and ``NAME_walls.pvd`` on the sample times [s].
+    particles of all samples) and ``NAME_meshes_KKKK.vtp`` (see
+    :func:`triangle_mesh`), collected by ``NAME_particles.pvd``,
+    ``NAME_bonds.pvd``, ``NAME_walls.pvd`` and ``NAME_meshes.pvd`` on the
+    sample times [s].
 
     Parameters
     ----------
@@ -221,8 +265,9 @@ def export_vtk(ds, folder, name="run", particles=None, bonds=None, select=None, 
     Returns
     -------
     dict
-        ``particles``, ``bonds`` and ``walls``: the paths of the ``.pvd``
-        files (``bonds``, ``walls`` None for a run without them).
+        ``particles``, ``bonds``, ``walls`` and ``meshes``: the paths of the
+        ``.pvd`` files (``bonds``, ``walls``, ``meshes`` None for a run
+        without them).
     """
     ds = _open(ds, select)
     geom = geometry(ds, particles, bonds, walls)
@@ -233,7 +278,9 @@ def export_vtk(ds, folder, name="run", particles=None, bonds=None, select=None, 
         kinds["bonds"] = lambda k: bond_mesh(ds, k, geom, bonds)
     if geom.wall_point.shape[1]:
         kinds["walls"] = lambda k: wall_mesh(ds, k, geom, box)
-    written = {"particles": None, "bonds": None, "walls": None}
+    if geom.triangles.shape[1]:
+        kinds["meshes"] = lambda k: triangle_mesh(ds, k, geom)
+    written = {"particles": None, "bonds": None, "walls": None, "meshes": None}
     for kind, mesh_of in kinds.items():
         entries = []
         for k, t in enumerate(np.asarray(ds.time.values, dtype=np.float64)):
@@ -267,7 +314,9 @@ def scene_meshes(ds, index=-1, colour="auto", particles=None, bonds=None, walls=
         one slab per wall, its face the patch of :func:`wall_mesh` (sized
         to ``bounds``, default the particles of this sample) and
         :data:`WALL_THICKNESS` of the box size thick behind it, cell data
-        ``wall``.
+        ``wall``;
+    ``meshes``
+        the triangle meshes (:func:`triangle_mesh`).
     """
     ds = _open(ds, select)
     geom = geometry(ds, particles, bonds, walls)
@@ -329,8 +378,8 @@ def scene_plotter(ds, index=-1, colour="auto", particles=None, bonds=None,
         plotter.scalar_bars.clear()
     plotter.set_background("white")
     if camera is None:
-        camera = _camera(_frame(box, meshes.get("walls")), geom, view, azimuth, elevation,
-                         window_size, bar=bool(bar))
+        camera = _camera(_frame(box, meshes.get("walls"), meshes.get("meshes")), geom, view,
+                         azimuth, elevation, window_size, bar=bool(bar))
     # render=False: a window that has rendered once would render on every add
     if "walls" in meshes:
         slabs = meshes["walls"]
@@ -345,6 +394,13 @@ def scene_plotter(ds, index=-1, colour="auto", particles=None, bonds=None,
                 plotter.add_mesh(part.extract_feature_edges(
                     boundary_edges=True, feature_edges=True, manifold_edges=False),
                     color=WALL_EDGE_COLOUR, line_width=1.5, render=False)
+    if "meshes" in meshes:
+        plotter.add_mesh(meshes["meshes"], color=MESH_COLOUR, opacity=MESH_OPACITY,
+                         render=False)
+        # corners merged: each triangle has its own three points
+        plotter.add_mesh(meshes["meshes"].clean().extract_feature_edges(
+            feature_angle=MESH_EDGE_ANGLE, boundary_edges=True, feature_edges=True,
+            manifold_edges=False), color=MESH_EDGE_COLOUR, line_width=1.5, render=False)
     plotter.add_mesh(meshes["spheres"], color=particle_colour, opacity=particle_opacity,
                      smooth_shading=True, render=False)
     if "broken" in meshes:
@@ -410,6 +466,9 @@ def render(ds, out=".", times=None, name="scene", colour="auto", particles=None,
     if geom.wall_point.shape[1]:
         for k in indices:
             frame = _frame(frame, _wall_slabs(wall_mesh(ds, k, geom, box), box))
+    if geom.triangles.shape[1]:
+        for k in indices:
+            frame = _frame(frame, triangle_mesh(ds, k, geom))
     clim = _series_clim(ds, indices, geom, bonds, colour)
     camera = _camera(frame, geom, view, azimuth, elevation, window_size,
                      bar=bool(geom.i.size) and colour is not None)
@@ -599,6 +658,8 @@ def _scene(ds, index, geom, bonds, colour, box, clim, broken):
             caption += " (thin, red)" if colour == "intact" else " (thin, grey)"
     if geom.wall_point.shape[1]:
         meshes["walls"] = _wall_slabs(wall_mesh(ds, index, geom, box), box)
+    if geom.triangles.shape[1]:
+        meshes["meshes"] = triangle_mesh(ds, index, geom)
     return meshes, bar, caption
 
 

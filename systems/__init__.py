@@ -3,12 +3,14 @@
 from viscobond.systems.bond_breakage import BondBreakage
 from viscobond.systems.bond_force import BondForce
 from viscobond.systems.bond_kinematics import BondKinematics
-from viscobond.systems.contact_force import ContactForce, WallMotion
+from viscobond.systems.contact_force import ContactForce, MeshMotion, WallMotion
 from viscobond.systems.damping import LocalDamping
 from viscobond.systems.leapfrog import Leapfrog
 from viscobond.systems.loads import Gravity, PointLoad
 from viscobond.systems.neighbour_search import NeighbourSearch
 from viscobond.systems.recorder import Recorder
+from viscobond.systems.servo import Ramp, Servo
 
 __all__ = ["BondBreakage", "BondForce", "BondKinematics", "ContactForce", "Gravity", "Leapfrog",
-           "LocalDamping", "NeighbourSearch", "PointLoad", "Recorder", "WallMotion"]
+           "LocalDamping", "MeshMotion", "NeighbourSearch", "PointLoad", "Ramp", "Recorder",
+           "Servo", "WallMotion"]

@@ -1,4 +1,5 @@
-"""ContactForce: unbonded particle-particle and particle-wall contacts."""
+"""ContactForce: unbonded particle-particle, particle-wall and particle-mesh
+contacts; WallMotion and MeshMotion: the prescribed motion of walls and meshes."""
 
 from __future__ import annotations
 
@@ -6,15 +7,28 @@ import numpy as np
 
 from viscobond.engine.system import System
 from viscobond.systems.contact_laws import ContactLaw
+from viscobond.engine.pipeline import flag
 from viscobond.systems.kernels.contact_laws import particle_contacts, wall_contacts
+from viscobond.systems.kernels.mesh import mesh_contacts, mesh_motion
+
+_MESH_READS = ("meshes.origin", "meshes.velocity", "meshes.angular_velocity", "triangles.mesh",
+               "triangles.vertices", "triangles.vertex_id", "mesh_contacts.particle",
+               "mesh_contacts.triangle")
+_MESH_WRITES = ("mesh_contacts.spring", "mesh_contacts.overlap", "mesh_contacts.force",
+                "mesh_contacts.feature", "mesh_contacts.point")
 
 
 class ContactForce(System):
     """Forces of the candidate contacts listed by a NeighbourSearch, with a
     contact law (:class:`systems.contact_laws.HertzMindlin` or
     :class:`~systems.contact_laws.LinearSpringDashpot`); walls, when the
-    scene has them, with the same law. Loads go to the particles, the
-    reactions to ``walls.force``; each contact keeps its tangential spring.
+    scene has them, with the same law, and the triangle meshes
+    (:class:`components.meshes.Meshes`, :class:`~components.meshes.Triangles`)
+    likewise, a sphere touching a mesh once per contact point whether on a
+    face, an edge or a corner (:func:`systems.kernels.mesh.mesh_contacts`).
+    Loads go to the particles, the reactions to ``walls.force`` and
+    ``meshes.force`` (and their moment about the mesh origin to
+    ``meshes.torque``); each contact keeps its tangential spring.
 
     Dropped from the plan when every particle is fixed (nothing could move).
 
@@ -51,6 +65,10 @@ class ContactForce(System):
         self.writes = (*type(self).writes, *(("wall_contacts.spring", "wall_contacts.overlap",
                                               "wall_contacts.force") if walls else ()))
         self.accumulates = (*type(self).accumulates, *(("walls.force",) if walls else ()))
+        if "triangles" in tables and len(tables["triangles"]):
+            self.reads += _MESH_READS
+            self.writes += _MESH_WRITES
+            self.accumulates += ("meshes.force", "meshes.torque")
         return reason
 
     def run(self, view):
@@ -63,6 +81,13 @@ class ContactForce(System):
             wall_contacts(p.position, p.velocity, p.angular_velocity, p.radius, p.mass, w.point,
                           w.normal, w.velocity, wc.wall, wc.particle, wc.spring, wc.overlap,
                           wc.force, p.force, p.torque, w.force, view.last_dt, *args)
+        if "triangles.vertices" in self.reads:
+            m, t, mc = view.meshes, view.triangles, view.mesh_contacts
+            mesh_contacts(p.position, p.velocity, p.angular_velocity, p.radius, p.mass, m.origin,
+                          m.velocity, m.angular_velocity, t.mesh, t.vertices, t.vertex_id,
+                          mc.particle, mc.triangle, mc.spring, mc.overlap, mc.force,
+                          mc.feature, mc.point, p.force, p.torque, m.force, m.torque,
+                          view.last_dt, *args)
 
     def __repr__(self):
         return f"ContactForce({self.law!r})"
@@ -70,7 +95,8 @@ class ContactForce(System):
 
 class WallMotion(System):
     """Moves every wall with its prescribed velocity: point += velocity dt.
-    Dropped from the plan when no wall moves.
+    Dropped from the plan when no wall moves, unless ``driven`` (a system
+    such as :class:`systems.servo.Servo` sets the velocities during the run).
 
     >>> WallMotion()
     WallMotion()
@@ -79,13 +105,52 @@ class WallMotion(System):
     requires = ("walls",)
     reads = ("walls.velocity",)
     writes = ("walls.point",)
+    table, entity = "walls", "wall"
+    driven = False  # (instances pickled before the option existed)
+
+    def __init__(self, trigger=None, driven: bool = False):
+        super().__init__(trigger)
+        self.driven = flag(f"{self.name}.driven", driven)
 
     def skip_reason(self, tables):
         reason = super().skip_reason(tables)
-        if reason is None and not np.any(tables["walls"].velocity):
-            return "no wall moves"
+        if reason is None and not self.driven and not self._moving(tables[self.table]):
+            return f"no {self.entity} moves"
         return reason
+
+    @staticmethod
+    def _moving(table):
+        return np.any(table.velocity)
 
     def run(self, view):
         w = view.walls
         w.point += w.velocity * view.dt
+
+    def __repr__(self):
+        return f"{self.name}({'driven=True' if self.driven else ''})"
+
+
+class MeshMotion(WallMotion):
+    """Moves every mesh rigidly with its prescribed motion: its triangles
+    turn by the exact rotation of angle |W| dt about the axis W
+    (``meshes.angular_velocity``) through ``meshes.origin``, then translate
+    with ``meshes.velocity`` dt, and so does the origin
+    (:func:`systems.kernels.mesh.mesh_motion`). Dropped from the plan when no
+    mesh moves, unless ``driven``.
+
+    >>> MeshMotion(driven=True)
+    MeshMotion(driven=True)
+    """
+
+    requires = ("meshes", "triangles")
+    reads = ("meshes.velocity", "meshes.angular_velocity", "triangles.mesh")
+    writes = ("meshes.origin", "triangles.vertices")
+    table, entity = "meshes", "mesh"
+
+    @staticmethod
+    def _moving(table):
+        return np.any(table.velocity) or np.any(table.angular_velocity)
+
+    def run(self, view):
+        m, t = view.meshes, view.triangles
+        mesh_motion(view.dt, m.origin, m.velocity, m.angular_velocity, t.mesh, t.vertices)

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from viscobond.components.contacts import Contacts, WallContacts
+from viscobond.components.contacts import Contacts, MeshContacts, WallContacts
 from viscobond.engine.pipeline import flag, number
 from viscobond.engine.system import System
-from viscobond.systems.kernels.neighbour_search import (build_pairs, build_wall_pairs,
-                                                        displacement_spread, same, unlisted,
+from viscobond.systems.kernels.neighbour_search import (build_mesh_pairs, build_pairs,
+                                                        build_wall_pairs, displacement_spread,
+                                                        mesh_approach, same, unlisted,
                                                         wall_approach)
 
 _NO_INDEX = np.empty(0, dtype=np.int64)
@@ -73,17 +74,27 @@ class NeighbourSearch(System):
       gap shrank by more than skin, none is negative. Motion within a wall's
       plane, or away from it, changes nothing.
 
+    * Particles and meshes approach: the mesh list (mesh_contacts: pairs of
+      a particle and a triangle of a :class:`components.meshes.Meshes` within
+      ``skin``, sorted by (particle, triangle); triangles binned into the
+      cells of the particles' grid, no all-pairs test) is rebuilt, on its
+      own, when max_p |d_p| + max_v |d_v| > skin, d_v the displacement of
+      the triangle corners since the last mesh build: a particle-triangle
+      gap shrinks by at most |d_p| plus the largest displacement of a point
+      of the triangle, and a rigid motion moves none farther than a corner.
+
     A change these do not cover (particles added or removed, radii changed,
-    a bond intact again, bonds added or removed, a wall added or turned)
-    rebuilds the lists it concerns.
+    a bond intact again, bonds added or removed, a wall added or turned,
+    triangles added or removed) rebuilds the lists it concerns.
 
     ``check=False`` rebuilds both lists every time the search runs, needed
     or not (LAMMPS's ``neigh_modify check no``): for tests and comparisons,
     the forces are the same either way.
 
     ``contacts.build`` holds what the lists were built from and the counts:
-    ``count`` (runs that rebuilt a list), ``pair_count`` and ``wall_count``
-    (rebuilds of each list) and ``appended`` (pairs of broken bonds added).
+    ``count`` (runs that rebuilt a list), ``pair_count``, ``wall_count`` and
+    ``mesh_count`` (rebuilds of each list) and ``appended`` (pairs of broken
+    bonds added).
 
     The search runs only when a later system reads its lists (a
     ContactForce); otherwise the plan drops it and it costs nothing.
@@ -93,9 +104,11 @@ class NeighbourSearch(System):
     """
 
     requires = ("particles",)
-    provides = {"contacts": Contacts, "wall_contacts": WallContacts}
-    restructures = ("contacts", "wall_contacts")
-    writes = ("contacts.i", "contacts.j", "wall_contacts.wall", "wall_contacts.particle")
+    provides = {"contacts": Contacts, "wall_contacts": WallContacts,
+                "mesh_contacts": MeshContacts}
+    restructures = ("contacts", "wall_contacts", "mesh_contacts")
+    writes = ("contacts.i", "contacts.j", "wall_contacts.wall", "wall_contacts.particle",
+              "mesh_contacts.particle", "mesh_contacts.triangle")
     on_demand = True
     check = True  # (instances pickled before the option existed)
 
@@ -115,6 +128,8 @@ class NeighbourSearch(System):
             reads += ["bonds.i", "bonds.j", "bonds.intact"]
         if "walls" in tables:
             reads += ["walls.point", "walls.normal"]
+        if "triangles" in tables:
+            reads += ["triangles.vertices"]
         self.reads = tuple(reads)
         return super().skip_reason(tables)
 
@@ -127,6 +142,7 @@ class NeighbourSearch(System):
         contacts = view.contacts.table
         bonds = view.bonds if "bonds.intact" in self.reads else None
         walls = view.walls if "walls.point" in self.reads else None
+        triangles = view.triangles if "triangles.vertices" in self.reads else None
         intact = None if bonds is None else bonds.intact
         n = len(p)
         last = contacts.build
@@ -134,6 +150,7 @@ class NeighbourSearch(System):
                  or last["particles"] != n
                  or not same(last["radius"], p.radius))
         pairs, wall_list, broken = fresh, fresh and walls is not None, None
+        mesh_list = fresh and triangles is not None
         if not fresh:
             was = last["intact"]
             if (intact is None) != (was is None) or (was is not None and len(was) != len(intact)):
@@ -151,10 +168,16 @@ class NeighbourSearch(System):
                              or not same(last["normals"], walls.normal)
                              or wall_approach(p.position, last["wall_position"], walls.point,
                                               point, walls.normal) > self.skin)
-        if not (pairs or wall_list or broken is not None):
+            if triangles is not None:
+                corners = last.get("mesh_vertices")
+                mesh_list = (corners is None or corners.shape != triangles.vertices.shape
+                             or mesh_approach(p.position, last["mesh_position"],
+                                              triangles.vertices, corners) > self.skin)
+        if not (pairs or wall_list or mesh_list or broken is not None):
             return
-        build = dict(particles=n, count=0, pair_count=0, wall_count=0, appended=0,
-                     capacity=8 * n, walls=None, normals=None, wall_position=None)
+        build = dict(particles=n, count=0, pair_count=0, wall_count=0, mesh_count=0,
+                     appended=0, capacity=8 * n, walls=None, normals=None, wall_position=None,
+                     mesh_vertices=None, mesh_position=None)
         if last is not None:
             build.update(last)
             build["particles"] = n
@@ -184,6 +207,15 @@ class NeighbourSearch(System):
                          wall_position=p.position.copy(), wall_count=build["wall_count"] + 1)
         if walls is None:
             build.update(walls=None, normals=None, wall_position=None)
-        if pairs or wall_list:
+        if mesh_list:
+            table = view.mesh_contacts.table
+            new, source = build_mesh_pairs(p.position, p.radius, triangles.vertices, self.skin,
+                                           table.particle, table.triangle)
+            _carry(table, source, particle=new[:, 0], triangle=new[:, 1])
+            build.update(mesh_vertices=triangles.vertices.copy(),
+                         mesh_position=p.position.copy(), mesh_count=build["mesh_count"] + 1)
+        if triangles is None:
+            build.update(mesh_vertices=None, mesh_position=None)
+        if pairs or wall_list or mesh_list:
             build["count"] += 1
         contacts.build = build

@@ -26,14 +26,15 @@ beside a script neither shadows the package nor is shadowed by it.
 
 import importlib
 
-from viscobond.components import Bonds, Contacts, Particles, WallContacts, Walls
+from viscobond.components import (Bonds, Contacts, MeshContacts, Meshes, Particles, Triangles,
+                                  WallContacts, Walls)
 from viscobond.engine import (CheckpointError, Column, CriticalStep, Guard, NonFiniteError,
                               PipelineError, Plan, RunawayError, Scene, System, Table,
                               TableError, Trigger, always, at_steps, critical_timestep,
                               default_pipeline, every, every_time)
 from viscobond.systems import (BondBreakage, BondForce, BondKinematics, ContactForce, Gravity,
-                               Leapfrog, LocalDamping, NeighbourSearch, PointLoad, Recorder,
-                               WallMotion)
+                               Leapfrog, LocalDamping, MeshMotion, NeighbourSearch, PointLoad, Ramp,
+                               Recorder, Servo, WallMotion)
 from viscobond.systems.bond_laws import (BondKernel, BondLaw, Burgers, Elastic, KelvinVoigt,
                                          Maxwell)
 from viscobond.systems.contact_laws import ContactLaw, HertzMindlin, LinearSpringDashpot
@@ -55,9 +56,11 @@ __all__ = [
     "BondBreakage", "BondForce", "BondKernel", "BondKinematics", "BondLaw", "Bonds", "Burgers",
     "CheckpointError", "Column", "ContactForce", "ContactLaw", "Contacts", "CriticalStep",
     "Elastic", "Gravity", "Guard", "HertzMindlin", "KelvinVoigt", "Leapfrog",
-    "LinearSpringDashpot", "LocalDamping", "Maxwell", "NeighbourSearch", "NonFiniteError",
-    "Particles", "PipelineError", "Plan", "PointLoad", "Recorder", "RunawayError", "Scene",
-    "System", "Table", "TableError", "Trigger", "WallContacts", "WallMotion", "Walls", "always",
+    "LinearSpringDashpot", "LocalDamping", "Maxwell", "MeshContacts", "MeshMotion", "Meshes",
+    "NeighbourSearch", "NonFiniteError", "Particles", "PipelineError", "Plan", "PointLoad",
+    "Ramp", "Recorder", "RunawayError", "Scene", "Servo",
+    "System", "Table", "TableError", "Triangles", "Trigger", "WallContacts", "WallMotion",
+    "Walls", "always",
     "at_steps", "critical_timestep", "default_pipeline", "every", "every_time", *_LAZY,
 ]
 

@@ -3,8 +3,12 @@ Verlet lists of systems/neighbour_search.py."""
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
+
+from viscobond.systems.kernels.mesh import triangle_gap
 
 
 @numba.njit(cache=True)
@@ -389,3 +393,123 @@ def wall_approach(position, reference, point, point_reference, normal):
                 h += (position[p, d] - reference[p, d]) * normal[w, d]
             worst = max(worst, s - h)
     return worst
+
+
+# -- the mesh list: particles near the triangles of the meshes --------------------
+
+@numba.njit(cache=True)
+def _mesh_cells(vertices, t, origin, dims, cell, reach, lo, hi):
+    """The range of cells [lo, hi] (3,) int64 of the grid (origin, dims,
+    cell) that the box of triangle ``t`` widened by ``reach`` overlaps;
+    False when it misses the grid."""
+    for d in range(3):
+        a = min(vertices[t, 0, d], vertices[t, 1, d], vertices[t, 2, d]) - reach
+        b = max(vertices[t, 0, d], vertices[t, 1, d], vertices[t, 2, d]) + reach
+        f0, f1 = (a - origin[d]) / cell, (b - origin[d]) / cell
+        if f1 < 0.0 or f0 >= dims[d]:
+            return False
+        lo[d] = max(0, int(math.floor(f0)))
+        hi[d] = min(dims[d] - 1, int(math.floor(f1)))
+    return True
+
+
+@numba.njit(cache=True)
+def build_mesh_pairs(position, radius, vertices, skin, old_particle, old_triangle):
+    """The Verlet list of particle-triangle pairs: (particle, triangle),
+    particle-major, whose gap (distance from the centre to the triangle
+    minus the radius) is at most ``skin`` [m], and for each the row of the
+    old list (old_particle, old_triangle) with the same pair or -1 (as
+    :func:`build_pairs`).
+
+    The triangles are binned into the cells of the particles' grid
+    (:func:`_counting_grid`): triangle t goes to every cell whose centre is
+    within half a cell diagonal plus max(r) + skin of it, so a particle
+    tests only the triangles of its own cell (each once), and no pair is
+    missed: a particle within r + skin of t lies in a cell whose centre is
+    within half a diagonal of it.
+
+    position (n, 3), radius (n,) float64; vertices (nt, 3, 3) float64 [m];
+    old_particle, old_triangle (no,) int64. Returns (pairs (m, 2) int64,
+    source (m,) int64).
+    """
+    n, nt = position.shape[0], vertices.shape[0]
+    work = np.empty(3)
+    if n == 0 or nt == 0:
+        out = np.empty((0, 2), dtype=np.int64)
+        return out, _match(out, old_particle, old_triangle)
+    order, start, cell_of, dims, origin, cell = _counting_grid(position, radius, skin)
+    rmax = radius[0]
+    for p in range(n):
+        rmax = max(rmax, radius[p])
+    reach = rmax + skin + 0.5 * math.sqrt(3.0) * cell
+    ncell = dims[0] * dims[1] * dims[2]
+    head = np.zeros(ncell + 1, dtype=np.int64)
+    lo = np.empty(3, dtype=np.int64)
+    hi = np.empty(3, dtype=np.int64)
+    centre = np.empty(3)
+    members = np.empty(0, dtype=np.int64)
+    for sweep in range(2):  # count, then fill (the triangles of a cell in order)
+        fill = head[:-1].copy()
+        for t in range(nt):
+            if not _mesh_cells(vertices, t, origin, dims, cell, reach, lo, hi):
+                continue
+            for z in range(lo[2], hi[2] + 1):
+                for y in range(lo[1], hi[1] + 1):
+                    for x in range(lo[0], hi[0] + 1):
+                        centre[0] = origin[0] + (x + 0.5) * cell
+                        centre[1] = origin[1] + (y + 0.5) * cell
+                        centre[2] = origin[2] + (z + 0.5) * cell
+                        if triangle_gap(centre, vertices[t], work) > reach:
+                            continue
+                        c = x + dims[0] * (y + dims[1] * z)
+                        if sweep == 0:
+                            head[c + 1] += 1
+                        else:
+                            members[fill[c]] = t
+                            fill[c] += 1
+        if sweep == 0:
+            for c in range(ncell):
+                head[c + 1] += head[c]
+            members = np.empty(head[ncell], dtype=np.int64)
+    out = np.empty((16, 2), dtype=np.int64)
+    count = 0
+    for p in range(n):
+        c = cell_of[0, p] + dims[0] * (cell_of[1, p] + dims[1] * cell_of[2, p])
+        for d in range(3):  # in the buffer the cells' centres use: one compiled gap
+            centre[d] = position[p, d]
+        for s in range(head[c], head[c + 1]):
+            t = members[s]
+            if triangle_gap(centre, vertices[t], work) - radius[p] <= skin:
+                if count == out.shape[0]:
+                    grown = np.empty((2 * count, 2), dtype=np.int64)
+                    grown[:count] = out[:count]
+                    out = grown
+                out[count, 0] = p
+                out[count, 1] = t
+                count += 1
+    pairs = out[:count].copy()
+    return pairs, _match(pairs, old_particle, old_triangle)
+
+
+@numba.njit(cache=True)
+def mesh_approach(position, reference, vertices, vertex_reference):
+    """An upper bound [m] of how much any particle-triangle gap shrank since
+    the reference state: max_p |d_p| + max_v |d_v|, d the displacements of
+    the particles and of the triangle corners (a rigid motion moves no
+    point of a triangle farther than its farthest corner)."""
+    worst_p = 0.0
+    for p in range(position.shape[0]):
+        s = 0.0
+        for d in range(3):
+            e = position[p, d] - reference[p, d]
+            s += e * e
+        worst_p = max(worst_p, s)
+    worst_v = 0.0
+    for t in range(vertices.shape[0]):
+        for c in range(3):
+            s = 0.0
+            for d in range(3):
+                e = vertices[t, c, d] - vertex_reference[t, c, d]
+                s += e * e
+            worst_v = max(worst_v, s)
+    return math.sqrt(worst_p) + math.sqrt(worst_v)
