@@ -134,6 +134,26 @@ def main(argv=None):
     p.add_argument("--threads", type=int, default=1, help="numba threads per case")
     p.add_argument("--out", default="sweep", help="output folder (default: sweep)")
 
+    p = sub.add_parser("calibrate", help="fit bond parameters to a measured test curve",
+                       description="Fit the PARAMETERS of SCRIPT's build(**params) (a "
+                                   "studies.characterisation Specimen) so that its TEST "
+                                   "(creep, relaxation or dma) matches the target curve "
+                                   "(studies.calibration); the simulations run on Dask "
+                                   "distributed.")
+    p.add_argument("script", metavar="SCRIPT.py")
+    p.add_argument("--target", required=True, metavar="DATA.nc|DATA.csv",
+                   help="the target curve: NetCDF, or CSV with a header (time,strain; "
+                        "time,stress; frequency,storage,loss)")
+    p.add_argument("--test", choices=("creep", "relaxation", "dma"), default=None,
+                   help="the test (default: the script's TEST, else creep)")
+    p.add_argument("--scheduler", default=None, help="scheduler address, or 'serial' (in "
+                   "this process; default: a LocalCluster on this machine)")
+    p.add_argument("--workers", type=int, default=None, help="LocalCluster workers "
+                   "(default: the usable cores)")
+    p.add_argument("--threads", type=int, default=1, help="numba threads per simulation")
+    p.add_argument("--out", default="calibration", help="output folder (default: "
+                   "calibration)")
+
     p = sub.add_parser("run", help="run a scene script",
                        description="Run a Python script as __main__.")
     p.add_argument("script")
@@ -196,6 +216,18 @@ def main(argv=None):
             workers=args.workers, threads=args.threads)
         print(f"results in {os.path.abspath(args.out)}")
         return 1 if result.errors else 0
+    elif args.command == "calibrate":
+        import importlib
+
+        calibration = importlib.import_module("viscobond.studies.calibration")
+        try:
+            result = calibration.run_script(args.script, args.target, test=args.test,
+                                            scheduler=args.scheduler, workers=args.workers,
+                                            threads=args.threads, out=args.out, progress=True)
+        except (ValueError, OSError) as error:  # a bad target file or script setting
+            raise SystemExit(f"viscobond calibrate: {error}") from None
+        print(f"results in {os.path.abspath(args.out)}")
+        return 0 if result.success else 1
     elif args.command == "run":
         sys.argv = [args.script]
         runpy.run_path(args.script, run_name="__main__")

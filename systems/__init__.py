@@ -7,10 +7,11 @@ from viscobond.systems.contact_force import ContactForce, MeshMotion, WallMotion
 from viscobond.systems.damping import LocalDamping
 from viscobond.systems.leapfrog import Leapfrog
 from viscobond.systems.loads import Gravity, PointLoad
+from viscobond.systems.motion import EndDamper, PrescribedMotion, PrescribedPath
 from viscobond.systems.neighbour_search import NeighbourSearch
 from viscobond.systems.recorder import Recorder
 from viscobond.systems.servo import Ramp, Servo
 
 __all__ = ["BondBreakage", "BondForce", "BondKinematics", "ContactForce", "Gravity", "Leapfrog",
-           "LocalDamping", "MeshMotion", "NeighbourSearch", "PointLoad", "Ramp", "Recorder",
-           "Servo", "WallMotion"]
+           "EndDamper", "LocalDamping", "MeshMotion", "NeighbourSearch", "PointLoad",
+           "PrescribedMotion", "PrescribedPath", "Ramp", "Recorder", "Servo", "WallMotion"]

@@ -14,8 +14,9 @@ Maxwell viscoelastic solid bond.
 - the toolkit, imported on first use: :mod:`vb.packings <viscobond.studies.packings>`,
   :mod:`vb.analysis <viscobond.studies.analysis>`, :mod:`vb.plotting
   <viscobond.studies.plotting>`, :mod:`vb.visual <viscobond.studies.visual>`,
-  :func:`vb.sweep <viscobond.studies.sweep.sweep>` and :mod:`vb.studies
-  <viscobond.studies>`.
+  :func:`vb.sweep <viscobond.studies.sweep.sweep>`, :mod:`vb.characterisation
+  <viscobond.studies.characterisation>`, :func:`vb.calibrate
+  <viscobond.studies.calibration.calibrate>` and :mod:`vb.studies <viscobond.studies>`.
 
 The folders ``engine/``, ``components/``, ``systems/`` and ``studies/`` of the
 repository are installed as the sub-packages ``viscobond.engine``,
@@ -32,9 +33,10 @@ from viscobond.engine import (CheckpointError, Column, CriticalStep, Guard, NonF
                               PipelineError, Plan, RunawayError, Scene, System, Table,
                               TableError, Trigger, always, at_steps, critical_timestep,
                               default_pipeline, every, every_time)
-from viscobond.systems import (BondBreakage, BondForce, BondKinematics, ContactForce, Gravity,
-                               Leapfrog, LocalDamping, MeshMotion, NeighbourSearch, PointLoad, Ramp,
-                               Recorder, Servo, WallMotion)
+from viscobond.systems import (BondBreakage, BondForce, BondKinematics, ContactForce, EndDamper,
+                               Gravity, Leapfrog, LocalDamping, MeshMotion, NeighbourSearch,
+                               PointLoad, PrescribedMotion, PrescribedPath, Ramp, Recorder, Servo,
+                               WallMotion)
 from viscobond.systems.bond_laws import (BondKernel, BondLaw, Burgers, Elastic, KelvinVoigt,
                                          Maxwell)
 from viscobond.systems.contact_laws import ContactLaw, HertzMindlin, LinearSpringDashpot
@@ -50,15 +52,17 @@ _LAZY = {
     "visual": ("viscobond.studies.visual", None),
     "studies": ("viscobond.studies", None),
     "sweep": ("viscobond.studies.sweep", "sweep"),
+    "characterisation": ("viscobond.studies.characterisation", None),
+    "calibrate": ("viscobond.studies.calibration", "calibrate"),
 }
 
 __all__ = [
     "BondBreakage", "BondForce", "BondKernel", "BondKinematics", "BondLaw", "Bonds", "Burgers",
     "CheckpointError", "Column", "ContactForce", "ContactLaw", "Contacts", "CriticalStep",
-    "Elastic", "Gravity", "Guard", "HertzMindlin", "KelvinVoigt", "Leapfrog",
+    "Elastic", "EndDamper", "Gravity", "Guard", "HertzMindlin", "KelvinVoigt", "Leapfrog",
     "LinearSpringDashpot", "LocalDamping", "Maxwell", "MeshContacts", "MeshMotion", "Meshes",
     "NeighbourSearch", "NonFiniteError", "Particles", "PipelineError", "Plan", "PointLoad",
-    "Ramp", "Recorder", "RunawayError", "Scene", "Servo",
+    "PrescribedMotion", "PrescribedPath", "Ramp", "Recorder", "RunawayError", "Scene", "Servo",
     "System", "Table", "TableError", "Triangles", "Trigger", "WallContacts", "WallMotion",
     "Walls", "always",
     "at_steps", "critical_timestep", "default_pipeline", "every", "every_time", *_LAZY,
