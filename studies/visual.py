@@ -152,12 +152,18 @@ def triangle_mesh(ds, index, geom=None):
     Dataset has no ``triangle_vertices``."""
     geom = geometry(ds) if geom is None else geom
     corners = geom.triangles[index % ds.sizes["time"]]
-    nt = corners.shape[0]
-    if not nt:
+    return _polygons(corners, "triangle")
+
+
+def _polygons(corners, name):
+    """PolyData of the polygons ``corners`` (polygon, corner, xyz), cell data
+    ``name``: each polygon's row (empty PolyData for none)."""
+    n, k = corners.shape[:2]
+    if not n:
         return pv.PolyData()
-    faces = np.column_stack([np.full(nt, 3), np.arange(3 * nt).reshape(nt, 3)]).ravel()
+    faces = np.column_stack([np.full(n, k), np.arange(k * n).reshape(n, k)]).ravel()
     mesh = pv.PolyData(corners.reshape(-1, 3), faces=faces)
-    mesh.cell_data["triangle"] = np.arange(nt)
+    mesh.cell_data[name] = np.arange(n)
     return mesh
 
 
@@ -227,12 +233,9 @@ def wall_mesh(ds, index, geom=None, bounds=None, walls=None):
     box = _bounds(ds.position.values[index], geom.radius) if bounds is None else bounds
     normal = geom.wall_normal[index]
     corners = _wall_corners(geom.wall_point[index], normal, box)
-    nw = corners.shape[0]
-    if not nw:
-        return pv.PolyData()
-    faces = np.column_stack([np.full(nw, 4), np.arange(4 * nw).reshape(nw, 4)]).ravel()
-    mesh = pv.PolyData(corners.reshape(-1, 3), faces=faces)
-    mesh.cell_data["wall"] = np.arange(nw)
+    mesh = _polygons(corners, "wall")
+    if not corners.shape[0]:
+        return mesh
     mesh.cell_data["normal"] = normal
     for name, var in ds.data_vars.items():
         dims = var.dims[1:] if var.dims[:1] == ("time",) else var.dims
