@@ -20,16 +20,21 @@ def _study(name, out, smoke, threads, laws=()):
                          f"choose from {', '.join(sorted(studies.STUDIES))}")
     if laws and name != "compare-laws":
         raise SystemExit(f"viscobond study: --law is an option of compare-laws, not of {name}")
-    options = {"laws": [_law(spec) for spec in laws]} if laws else {}
+    options = {}
+    if laws:
+        options["laws"] = [_law(spec) for spec in laws]
+        try:
+            studies.compare_laws.named(options["laws"])
+        except TypeError as error:
+            raise SystemExit(f"viscobond study: --law: {error}") from None
     studies.STUDIES[name](out=out, smoke=smoke, **options)
     print(f"results in {os.path.abspath(out)}")
 
 
 def _law(spec):
     """The bond law named by SCRIPT.py:NAME: NAME() from the script (a class
-    called without arguments, or a law object)."""
-    from viscobond.systems.bond_laws import BondLaw
-
+    called without arguments, or a law object; the study checks that it is
+    a bond law)."""
     path, _, name = spec.rpartition(":")
     if not path or not name:
         raise SystemExit(f"viscobond study: --law: expected SCRIPT.py:NAME, got {spec!r}")
@@ -48,10 +53,7 @@ def _law(spec):
     if not hasattr(module, name):
         raise SystemExit(f"viscobond study: --law: {path} defines no {name!r}")
     law = getattr(module, name)
-    law = law() if isinstance(law, type) else law
-    if not isinstance(law, BondLaw):
-        raise SystemExit(f"viscobond study: --law: {spec} is not a bond law ({law!r})")
-    return law
+    return law() if isinstance(law, type) else law
 
 
 def _scenes_of(script):

@@ -295,7 +295,7 @@ def simulate(law, columns, mode, dt, steps, sample, ramp):
     return with_geometry(scene.run(steps=steps + 1, dt=dt, progress=False), particles, bonds)
 
 
-def _named(laws):
+def named(laws):
     """(name, law) for laws of a user's: the class name, and the relaxation
     update where the law has one."""
     out = []
@@ -355,7 +355,7 @@ def run(out=".", smoke=False, laws=(), builtin=True):
     to_bond = lambda modulus: modulus * c["area"] / c["length_init"]  # [Pa] -> [N/m]
     names, rows, attrs = [], [], {}
     clock = _time.perf_counter()
-    for name, law in [*(entries() if builtin else []), *_named(laws)]:
+    for name, law in [*(entries() if builtin else []), *named(laws)]:
         base = type(law).__name__
         own = hasattr(law, "relaxation_modulus")
         if base not in LAWS and not own:

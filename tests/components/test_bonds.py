@@ -84,7 +84,9 @@ def test_lazy_columns_take_memory_only_when_used():
     out of memory until used; then they hold their defaults, also for rows
     added before and after; peek reads a default without storing it."""
     from viscobond.engine import Scene
+    from viscobond.engine import every
     from viscobond.engine.defaults import default_pipeline
+    from viscobond.systems import Recorder
     from viscobond.systems.bond_laws import Burgers, Maxwell
 
     x = np.arange(4)[:, None] * [2e-3, 0, 0]
@@ -106,7 +108,12 @@ def test_lazy_columns_take_memory_only_when_used():
     assert "kelvin_normal" not in b.stored
     scene.pipeline = default_pipeline(scene, law=Burgers())
     scene.run(steps=3, dt=1e-7, progress=False)
-    assert {"kelvin_normal", "kelvin_tangential", "frame_rotation"} <= set(b.stored)
+    assert {"kelvin_normal", "kelvin_tangential"} <= set(b.stored)
+    assert "frame_rotation" not in b.stored  # the fused Burgers pass reads no work column
+    scene.pipeline = default_pipeline(scene, law=Burgers(),  # a work column read: unfused
+                                      recorders=[Recorder(every(10**9), "increment_normal")])
+    scene.run(steps=3, dt=1e-7, progress=False)
+    assert "frame_rotation" in b.stored
     assert b.kelvin_normal.shape == (3, 3) and np.isfinite(b.kelvin_normal).all()
     assert b.nbytes > full
     b.add_pairs(p, [(0, 3)], radius_ratio=0.5, young=1e8, poisson=0.3, length="centre")
