@@ -14,10 +14,11 @@ import linearised as exact
 import pytest
 
 from viscobond.components import Bonds, Particles
-from viscobond.engine import NonFiniteError, Scene, critical_timestep, default_pipeline
+from viscobond.engine import Scene, critical_timestep, default_pipeline
 from viscobond.studies.analysis import bond_stiffness
 from viscobond.studies.stability import light_spheres
 from viscobond.systems.bond_laws import Maxwell
+from viscobond import testing
 from viscobond.testing import block, chain, lattice
 
 
@@ -38,22 +39,9 @@ def scene_of(p, b, law=None):
 
 
 def blows_up(make, dt, steps, law=None, seed=0):
-    """Run a fresh copy excited with small random velocities and spins; True
-    when the velocities grew 100-fold or went non-finite."""
-    p, b = make()
-    rng = np.random.default_rng(seed)
-    scale = 1e-3 * np.sqrt(bond_stiffness(b)["k_a"].max() / p.mass.min()) * b.length_init.min()
-    p.velocity = np.where(p.fixed_translation[:, None], 0, rng.normal(0, scale, (len(p), 3)))
-    p.angular_velocity = np.where(p.fixed_rotation[:, None], 0,
-                                  rng.normal(0, scale / p.radius.min(), (len(p), 3)))
-    v0 = np.abs(p.velocity).max() + np.abs(p.angular_velocity * p.radius[:, None]).max()
-    scene = scene_of(p, b, law)
-    try:
-        scene.run(steps=steps, dt=dt, insist=True, progress=False)
-    except NonFiniteError:
-        return True
-    v = np.abs(p.velocity).max() + np.abs(p.angular_velocity * p.radius[:, None]).max()
-    return not v < 100 * v0
+    """viscobond.testing.blows_up (True when the excited copy's velocities
+    grew 100-fold or went non-finite), in this file's argument order."""
+    return testing.blows_up(make, law, dt, steps, seed)
 
 
 # -- cases -------------------------------------------------------------------------

@@ -24,34 +24,10 @@ from viscobond.studies.analysis import (
 )
 from viscobond.systems import PointLoad, Recorder
 from viscobond.systems.bond_laws import Maxwell
-from viscobond.testing import excite
+from viscobond.testing import bonded_cube, excite
 
 STATE = ("position", "velocity", "angular_velocity", "force_normal", "force_tangential",
          "moment_normal", "moment_tangential")
-CORNERS = np.array([(a, b, c) for a in (0, 1) for b in (0, 1) for c in (0, 1)], dtype=float)
-#: the 12 edges of the cube and one diagonal on each of its 6 faces: 18 bonds,
-#: 11 independent loops in the bond graph
-PAIRS = np.array([(a, b) for a in range(8) for b in range(a + 1, 8)
-                  if np.abs(CORNERS[a] - CORNERS[b]).sum() == 1]
-                 + [(0, 3), (4, 7), (0, 5), (2, 7), (0, 6), (1, 7)])
-
-
-# -- scenes -------------------------------------------------------------------
-def bonded_cube(seed, viscosity=np.inf):
-    """Eight spheres of radius 0.8-1.2 mm on the corners of a jittered 2.2 mm
-    cube, off the origin, bonded along its edges and one diagonal per face
-    (oblique bonds, L_init 0.3-2 mm), with random bond radii and moduli."""
-    rng = np.random.default_rng(seed)
-    p = Particles()
-    p.add(position=2.2e-3 * CORNERS + rng.normal(0, 1.5e-4, (8, 3)) + [3e-3, -2e-3, 1e-3],
-          radius=rng.uniform(0.8e-3, 1.2e-3, 8), density=2500.0)
-    n = len(PAIRS)
-    b = Bonds.from_pairs(p, PAIRS, radius_ratio=rng.uniform(0.4, 0.7, n),
-                         young=rng.uniform(0.5e8, 2e8, n), poisson=rng.uniform(0.2, 0.35, n),
-                         viscosity=viscosity)
-    return p, b, rng
-
-
 def run(p, b, law, dt, steps, loads=(), trigger=None, columns=STATE):
     scene = Scene(p, b)
     recorder = Recorder(every(1) if trigger is None else trigger, *columns)
