@@ -47,19 +47,22 @@ class BondStep(System):
     than :data:`PARALLEL_MIN` bonds run serially as one block, in table order.
 
     Vectorised (systems.kernels.bond_step.law_pass: the pass generated for
-    the law's kernel, its apply inlined): each block is cut into chunks of
-    CHUNK (128) intact bonds
-    whose inputs are gathered into per-thread scratch rows; one loop without
-    branches or calls then updates the whole chunk, which LLVM compiles to
-    SIMD instructions (exact IEEE operations, no fast-math: the same bits as
-    the scalar formulas); the state and the loads are then written back bond
-    by bond in the visiting order. Bonds turning by more than 0.02 rad in one
-    step (where the loop's series for tan(a / 2) / (a / 2) stops being exact
-    to round-off) or by a half turn are redone with the general formulas
-    (tan, and the half-turn branch). The scratch of a chunk is one flat array
-    addressed at compile-time offsets, and the gather indexes the flattened
-    columns with unsigned indices: no run-time overlap or negative-index
-    checks in the loops.
+    the law's kernel): each block is cut into chunks of CHUNK (128) intact
+    bonds whose inputs are gathered into per-thread scratch rows; three loops
+    without branches or calls then update the whole chunk, each of which
+    LLVM compiles to SIMD instructions (exact IEEE operations, no fast-math:
+    the same bits as the scalar formulas): the kinematics, the law's apply,
+    the breakage check and the loads. The first and the last are
+    law-independent (chunk_kinematics, chunk_loads: compiled once for every
+    law), so a new law compiles only its own loop and the pass around it.
+    The state and the loads are then written back bond by bond in the
+    visiting order. Bonds turning by more than 0.02 rad in one step (where
+    the series for tan(a / 2) / (a / 2) stops being exact to round-off) or
+    by a half turn get their kinematics again from the general formulas
+    (tan, and the half-turn branch) before the law's loop. The scratch of a
+    chunk is one flat array addressed at compile-time offsets, and the
+    gather indexes the flattened columns with unsigned indices: no run-time
+    overlap or negative-index checks in the loops.
 
     The law's per-bond coefficients (for Maxwell the relaxation factors and
     stiffnesses over dt: the kernel's ``coefficients``, the same arithmetic

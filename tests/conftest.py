@@ -2,12 +2,22 @@
 
 import contextlib
 import io
+import os
 
 import numpy as np
 import pytest
 
 from viscobond.components import Particles
 from viscobond.engine import Scene
+
+#: most pytest-xdist workers (``-n auto``, pyproject.toml): each compiles the
+#: numba kernels its test files need that the shared cache does not yet hold
+MAX_WORKERS = 4
+
+
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: a worker per core, at most :data:`MAX_WORKERS`."""
+    return max(1, min(len(os.sched_getaffinity(0)), MAX_WORKERS))
 
 
 @pytest.fixture

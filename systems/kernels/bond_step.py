@@ -9,6 +9,10 @@ import numba
 import numpy as np
 
 from viscobond.engine.stretch import generated
+from viscobond.systems.kernels.bond_breakage import breaks
+from viscobond.systems.kernels.bond_force import loads
+from viscobond.systems.kernels.bond_kinematics import motion
+from viscobond.systems.kernels.vector import sub
 
 #: most colours a colouring may use (one bit each of an int64 mask)
 MAX_COLOURS = 63
@@ -73,29 +77,87 @@ def row3(k):
     return np.uint64(3) * np.uint64(k)
 
 
+#: the scratch rows every law's chunk shares (see :class:`Layout`): the
+#: inputs (positions, velocities and spins of both particles, the previous
+#: normal, the bond radius and strengths), the kinematics' results (the
+#: normal, the distance, the four increments, T as the quaternion (w, q), the
+#: redo flag), the first four state vectors after the law (F_n, F_t, M_n,
+#: M_t: what breakage and the loads read) and the loads with their flags
+XP, XQ, VP, VQ, WP, WQ, NPREV = range(0, 21, 3)
+RB, SMAX, TMAX = 21, 22, 23
+NORMAL, DIST, DD_N, DD_T, DPHI_N, DPHI_T, QW, QV, REDO = 24, 27, 28, 31, 34, 37, 40, 41, 44
+NEW = (45, 48, 51, 54)
+FORCE, TORQUE_I, TORQUE_J, OK, BREAKS = 57, 60, 63, 66, 67
+SHARED_ROWS = 68
+
+
 class Layout:
     """The scratch rows of a chunk of the pass of a kernel with ``n_state``
-    state vectors and ``n_coefficients`` coefficients: its inputs (the
-    positions, velocities and spins of both particles, the previous normal,
-    the state vectors, the coefficients, the bond radius and the two
-    strengths), then its outputs (the new normal and state, the loads F,
-    M_i, M_j, and per bond the flags finite, breaks and redo). A chunk's
-    scratch is one flat array of ``rows`` rows of STRIDE doubles, row r at
-    r * STRIDE; the generated code addresses them at literal offsets from
-    one base, so the compiler sees that rows never overlap and vectorises
-    the chunk's loop with no run-time overlap checks."""
+    state vectors and ``n_coefficients`` coefficients: the shared rows above
+    (SHARED_ROWS), then the law's own: its state vectors before the step,
+    its coefficients, and its state vectors after the step beyond the first
+    four. A chunk's scratch is one flat array of ``rows`` rows of STRIDE
+    doubles, row r at r * STRIDE; the code addresses them at literal offsets
+    from one base, so the compiler sees that rows never overlap and
+    vectorises the chunk's loops with no run-time overlap checks."""
 
     def __init__(self, n_state, n_coefficients):
-        self.xp, self.xq, self.vp, self.vq, self.wp, self.wq, self.nprev = range(0, 21, 3)
-        self.state = [21 + 3 * q for q in range(n_state)]
-        self.coefficients = 21 + 3 * n_state
-        self.rb = self.coefficients + n_coefficients
-        self.smax, self.tmax, self.normal = self.rb + 1, self.rb + 2, self.rb + 3
-        self.out = [self.normal + 3 + 3 * q for q in range(n_state)]
-        self.force = self.normal + 3 + 3 * n_state
-        self.torque_i, self.torque_j = self.force + 3, self.force + 6
-        self.ok, self.breaks, self.redo = self.force + 9, self.force + 10, self.force + 11
-        self.rows = self.redo + 1
+        self.state = [SHARED_ROWS + 3 * q for q in range(n_state)]
+        self.coefficients = SHARED_ROWS + 3 * n_state
+        extra = self.coefficients + n_coefficients
+        self.out = [*NEW, *(extra + 3 * q for q in range(n_state - 4))]
+        self.rows = extra + 3 * max(n_state - 4, 0)
+
+
+@numba.njit(cache=True, inline="always")
+def kinematics(s, k, dt, series):
+    """Bond k's motion over the step (bond_kinematics.motion) from its rows
+    into the kinematics' rows; returns 1 where ``series`` was not right."""
+    n, dist, dd_n, dd_t, dphi_n, dphi_t, w, quat, ok = motion(
+        at(s, XP, k), at(s, XQ, k), at(s, VP, k), at(s, VQ, k), at(s, WP, k), at(s, WQ, k),
+        at(s, NPREV, k), dt, series)
+    put(s, NORMAL, k, n)
+    s[DIST * STRIDE + k] = dist
+    put(s, DD_N, k, dd_n)
+    put(s, DD_T, k, dd_t)
+    put(s, DPHI_N, k, dphi_n)
+    put(s, DPHI_T, k, dphi_t)
+    s[QW * STRIDE + k] = w
+    put(s, QV, k, quat)
+    redo = 0 if ok else 1
+    s[REDO * STRIDE + k] = redo
+    return redo
+
+
+@numba.njit(cache=True, error_model="numpy")
+def chunk_kinematics(m, s, dt):
+    """The kinematics of a chunk's m bonds: one loop without branches or
+    calls (the series, SIMD over bonds), then the general formulas for the
+    rare bonds the series does not cover. Law-independent: compiled once,
+    whatever the laws."""
+    redo = 0
+    for k in range(m):
+        redo += kinematics(s, k, dt, True)
+    if redo:  # skipped, not only masked, when none: the loop above vectorises
+        for k in range(m):
+            if s[REDO * STRIDE + k] != 0.0:
+                kinematics(s, k, dt, False)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def chunk_loads(m, s, breakage):
+    """The breakage check and the loads of a chunk's m bonds from their
+    state after the law (one loop, SIMD over bonds). Law-independent."""
+    for k in range(m):
+        n = at(s, NORMAL, k)
+        fn, ft, mn, mt = at(s, NEW[0], k), at(s, NEW[1], k), at(s, NEW[2], k), at(s, NEW[3], k)
+        hit = breaks(n, fn, ft, mn, mt, s[RB * STRIDE + k], s[SMAX * STRIDE + k],
+                     s[TMAX * STRIDE + k])
+        s[BREAKS * STRIDE + k] = 1.0 if breakage & hit else 0.0  # no short circuit: SIMD
+        f, mp, mq = loads(sub(at(s, XQ, k), at(s, XP, k)), fn, ft, mn, mt)
+        put(s, FORCE, k, f)
+        put(s, TORQUE_I, k, mp)
+        put(s, TORQUE_J, k, mq)
 
 
 @numba.njit(cache=True)
@@ -143,45 +205,27 @@ def pass_source(kernel, n_options, n_coefficients) -> str:
         f'"""Generated by viscobond.systems.kernels.bond_step: the fused bond pass of '
         f'{co.__module__}.{ap.__name__}."""',
         "import math", "", "import numba", "import numpy as np", "",
-        "from viscobond.systems.kernels.bond_breakage import breaks",
-        "from viscobond.systems.kernels.bond_force import loads",
-        "from viscobond.systems.kernels.bond_kinematics import motion",
         "from viscobond.systems.kernels.bond_laws.common import finite",
-        "from viscobond.systems.kernels.bond_step import CHUNK, STRIDE, at, put, row3",
+        "from viscobond.systems.kernels.bond_step import (CHUNK, STRIDE, at, chunk_kinematics,",
+        "                                                 chunk_loads, put, row3)",
         "from viscobond.systems.kernels.vector import dot, matrix, rotated, row, split, sub",
         "from viscobond.systems.kernels.vector import put as put_row",
         f"from {co.__module__} import {co.__name__} as law_coefficients",
         f"from {ap.__module__} import {ap.__name__} as law_apply",
         f"ROWS = {L.rows}", "", "",
-        "@numba.njit(cache=True, inline=\"always\")",
-        "def bond_update(s, k, dt, breakage, series):",
-        "    xp, xq = at(s, 0, k), at(s, 3, k)",
-        "    n, dist, dd_n, dd_t, dphi_n, dphi_t, w, quat, ok = motion(",
-        "        xp, xq, at(s, 6, k), at(s, 9, k), at(s, 12, k), at(s, 15, k), at(s, 18, k), dt,",
-        "        series)",
-        "    redo = 0 if ok else 1",
-        f"    {S(L.redo)} = redo",
-        "    T = matrix(w, quat)  # as bond_kinematics stores it: the same arithmetic as unfused",
-        f"    new = law_apply(n, dist, ({carried},), (dd_n, dd_t, dphi_n, dphi_t), ({coef},))",
-        f"    put(s, {L.normal}, k, n)",
-        *[f"    put(s, {L.out[q]}, k, new[{q}])" for q in range(ns)],
-        f"    {S(L.ok)} = 1.0 if {_finite_all(new)} else 0.0",
-        f"    hit = breaks(n, new[0], new[1], new[2], new[3], {S(L.rb)}, {S(L.smax)}, "
-        f"{S(L.tmax)})",
-        f"    {S(L.breaks)} = 1.0 if breakage & hit else 0.0  # no short circuit: SIMD",
-        "    f, mp, mq = loads(sub(xq, xp), new[0], new[1], new[2], new[3])",
-        f"    put(s, {L.force}, k, f)", f"    put(s, {L.torque_i}, k, mp)",
-        f"    put(s, {L.torque_j}, k, mq)",
-        "    return redo", "", "",
+        "@numba.njit(cache=True, error_model=\"numpy\")",
+        "def law_chunk(m, s):",
+        "    for k in range(m):",
+        f"        n, T = at(s, {NORMAL}, k), matrix({S(QW)}, at(s, {QV}, k))",
+        f"        new = law_apply(n, {S(DIST)}, ({carried},), (at(s, {DD_N}, k), at(s, {DD_T}, k), "
+        f"at(s, {DPHI_N}, k), at(s, {DPHI_T}, k)), ({coef},))",
+        *[f"        put(s, {L.out[q]}, k, new[{q}])" for q in range(ns)],
+        f"        {S(OK)} = 1.0 if {_finite_all(new)} else 0.0", "", "",
         "@numba.njit(cache=True, error_model=\"numpy\")",
         "def chunk_update(m, s, dt, breakage):",
-        "    redo = 0",
-        "    for k in range(m):",
-        "        redo += bond_update(s, k, dt, breakage, True)",
-        "    if redo:  # skipped, not only masked, when none: this loop vectorises too",
-        "        for k in range(m):",
-        f"            if {S(L.redo)} != 0.0:",
-        "                bond_update(s, k, dt, breakage, False)", "", "",
+        "    chunk_kinematics(m, s, dt)",
+        "    law_chunk(m, s)",
+        "    chunk_loads(m, s, breakage)", "", "",
     ]
     # the argument lists: the particles' columns, the bonds', the schedule's
     columns = ["position", "velocity", "angular_velocity", "force", "torque", "i", "j",
@@ -212,36 +256,36 @@ def pass_source(kernel, n_options, n_coefficients) -> str:
         "            for d in range(3):",
         "                u = np.uint64(d)",
         *[f"                s[({r} + d) * STRIDE + k] = {a}[{x} + u]" for r, a, x in (
-            (L.xp, "position", "p"), (L.xq, "position", "q"), (L.vp, "velocity", "p"),
-            (L.vq, "velocity", "q"), (L.wp, "angular_velocity", "p"),
-            (L.wq, "angular_velocity", "q"), (L.nprev, "normal", "r"))],
+            (XP, "position", "p"), (XQ, "position", "q"), (VP, "velocity", "p"),
+            (VQ, "velocity", "q"), (WP, "angular_velocity", "p"),
+            (WQ, "angular_velocity", "q"), (NPREV, "normal", "r"))],
         *gather,
         f"            for c in range({nc}):",
         f"                s[({L.coefficients} + c) * STRIDE + k] = coefficients[",
         "                    np.uint64(stride) * b + np.uint64(c)]",
-        f"            {S(L.rb)} = radius[b]",
-        f"            {S(L.smax)} = sigma_max[b]",
-        f"            {S(L.tmax)} = tau_max[b]",
+        f"            {S(RB)} = radius[b]",
+        f"            {S(SMAX)} = sigma_max[b]",
+        f"            {S(TMAX)} = tau_max[b]",
         "        chunk_update(m, s, dt, breakage)",
         "        for k in range(m):",
         "            b = np.uint64(ids[k])",
         "            p, q, r = row3(i[b]), row3(j[b]), row3(b)",
         "            for d in range(3):",
         "                u = np.uint64(d)",
-        f"                normal[r + u] = s[({L.normal} + d) * STRIDE + k]",
+        f"                normal[r + u] = s[({NORMAL} + d) * STRIDE + k]",
         *scatter,
-        f"            if bad < 0 and {S(L.ok)} == 0.0:",
+        f"            if bad < 0 and {S(OK)} == 0.0:",
         "                bad = ids[k]",
-        f"            if {S(L.breaks)} != 0.0:",
+        f"            if {S(BREAKS)} != 0.0:",
         "                broke[b] = True",
         "                broken += 1",
         "                continue",
         "            for d in range(3):",
         "                u = np.uint64(d)",
-        f"                force[p + u] += s[({L.force} + d) * STRIDE + k]",
-        f"                force[q + u] -= s[({L.force} + d) * STRIDE + k]",
-        f"                torque[p + u] += s[({L.torque_i} + d) * STRIDE + k]",
-        f"                torque[q + u] += s[({L.torque_j} + d) * STRIDE + k]",
+        f"                force[p + u] += s[({FORCE} + d) * STRIDE + k]",
+        f"                force[q + u] -= s[({FORCE} + d) * STRIDE + k]",
+        f"                torque[p + u] += s[({TORQUE_I} + d) * STRIDE + k]",
+        f"                torque[q + u] += s[({TORQUE_J} + d) * STRIDE + k]",
         "    return bad, broken", "", "",
     ]
     step_args = ", ".join([*columns, "dt", "breakage", *schedule])
@@ -352,13 +396,15 @@ def law_pass(kernel, n_options, n_coefficients):
     particle, so every particle receives its loads in the same order whatever
     the thread count: deterministic, race-free), worker w with its own
     chunk scratch ``scratch[w]`` (ROWS * STRIDE,) and ``ids[w]`` (CHUNK,).
-    A block gathers chunks of CHUNK intact bonds into the scratch, updates
-    them in one loop without branches or calls (SIMD over bonds: motion with
-    the series, the kernel's apply, the breakage check, the loads), redoes the
-    rare bonds the series does not cover (turning by more than 0.02 rad in
-    the step, or by a half turn) with the general formulas, then in visit
-    order writes the state back and adds the loads into the particles (the
-    order of the unvectorised pass: the same bits). Bonds that broke are
+    A block gathers chunks of CHUNK intact bonds into the scratch and
+    updates them in three loops without branches or calls (SIMD over bonds):
+    :func:`chunk_kinematics` (motion with the series; the rare bonds the
+    series does not cover, turning by more than 0.02 rad in the step or by a
+    half turn, then again with the general formulas), the generated
+    ``law_chunk`` (the kernel's apply) and :func:`chunk_loads` (the breakage
+    check, the loads); then in visit order it writes the state back and adds
+    the loads into the particles (the order of the unvectorised pass: the
+    same bits). Bonds that broke are
     flagged (``intact_out`` False, ``broken_time`` = ``time``; ``intact_out``
     is ``intact`` where breakage writes it, otherwise any writable array of
     its type). ``status`` (blocks, 2) holds per block the first non-finite

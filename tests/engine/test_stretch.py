@@ -244,8 +244,10 @@ def test_a_changed_kernel_file_is_a_new_composition(tmp_path, monkeypatch):
 
 def test_a_composition_compiled_in_one_process_loads_in_the_next(tmp_path):
     """The second process loads the loop from numba's cache (it calls the
-    parallel kernels' dispatchers: loading it before the threading layer is
-    up crashed) and steps it to the same bits as the first."""
+    parallel kernels' dispatchers, Leapfrog's: loading it before the threading
+    layer is up crashed) and steps it to the same bits as the first. Free
+    spheres under gravity: the bond pass, generated into the cache folder
+    too, would compile afresh for this folder (a minute of the suite)."""
     import os
     import subprocess
     import sys
@@ -255,11 +257,9 @@ def test_a_composition_compiled_in_one_process_loads_in_the_next(tmp_path):
         "import numpy as np\nimport viscobond as vb\n"
         "p = vb.Particles()\n"
         "p.add(position=np.arange(4)[:, None] * [2e-3, 0, 0], radius=1e-3, density=2500.0)\n"
-        "b = vb.Bonds.from_pairs(p, [(0, 1), (1, 2)], radius_ratio=0.5, young=1e8,\n"
-        "                        poisson=0.3)\n"
         "p.velocity[2] = (0, 1e-3, 0)\n"
-        "s = vb.Scene(p, b)\n"
-        "s.pipeline = vb.default_pipeline(s, law=vb.Maxwell())\n"
+        "s = vb.Scene(p)\n"
+        "s.pipeline = vb.default_pipeline(s, gravity=(0.0, 0.0, -9.81))\n"
         "s.run(steps=50, dt=1e-7, progress=False)\n"
         "print(s.run_counts['stretches'], repr(float(s.particles.position[2, 1])))\n")
     env = {**os.environ, "VISCOBOND_CACHE_DIR": str(tmp_path / "cache")}
