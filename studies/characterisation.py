@@ -418,10 +418,15 @@ def time_scales(specimen):
     """(fastest, slowest) time scale [s] of the bond material's memory under
     a prescribed strain: Maxwell eta / E (both); Burgers 1 / r2 (and the
     Kelvin arm's eta_K / E_K, if shorter), 1 / r1 with r1 < r2 its
-    relaxation rates; a law with no relaxing state (Elastic,
-    Kelvin-Voigt): (inf, 0)."""
+    relaxation rates; a law of a user's with a ``relaxation_modulus``
+    (:func:`complex_modulus`): the shortest and longest 1 / rate of its
+    Prony series; a law with no relaxing state (Elastic, Kelvin-Voigt):
+    (inf, 0)."""
     m = specimen.material
     name = type(specimen.law).__name__
+    if hasattr(specimen.law, "relaxation_modulus"):
+        rates = _own_model(specimen.law, m).rates
+        return (1 / max(rates), 1 / min(rates)) if rates else (math.inf, 0.0)
     if name == "Maxwell" and math.isfinite(m["viscosity"]):
         tau = m["viscosity"] / m["young"]
         return tau, tau
@@ -550,12 +555,35 @@ def complex_modulus(law, omega, young, viscosity=math.inf, kelvin_young=math.inf
         Burgers       E* = 1 / J*,  J* = 1 / E + 1 / (i w eta) + 1 / (E_K + i w eta_K)
         Elastic       E* = E
 
+    A law object of a user's with a ``relaxation_modulus(k, c, k_K, c_K)``
+    (the compare-laws study's: G(t) = stiffness + sum_i g_i e^{-r_i t} +
+    dashpot delta(t), per elongation) gives, called with the moduli and
+    viscosities in place of k, c, k_K, c_K (G is linear in them: the
+    factor A / L_init drops out, the rates are unchanged), its Fourier
+    transform E* = i w int_0^inf G(t) e^{-i w t} dt::
+
+        E* = stiffness + i w dashpot + sum_i g_i i w / (r_i + i w)
+
+    The guide's Zener (docs/examples/zener.py: stiffness ``relaxed`` E,
+    one arm g = E, r = E / eta), the standard linear solid:
+    E* = r_x E + E i w tau / (1 + i w tau) with r_x = ``relaxed``, so
+    E' = E (r_x + (w tau)^2 / (1 + (w tau)^2)), E'' = E w tau / (1 + (w tau)^2).
+
     >>> complex(complex_modulus("Maxwell", 1.0, 2.0, 2.0))  # w tau = 1
     (1+1j)
     """
     name = law if isinstance(law, str) else type(law).__name__
     w = np.asarray(omega, dtype=np.float64)
     iw = 1j * w
+    if not isinstance(law, str) and hasattr(law, "relaxation_modulus"):
+        iw, *columns = np.broadcast_arrays(iw, young, viscosity, kelvin_young, kelvin_viscosity)
+        out = np.empty(iw.shape, dtype=np.complex128)
+        for index in np.ndindex(iw.shape):
+            model = _own_model(law, dict(zip(LAW_COLUMNS, (c[index] for c in columns))))
+            x = iw[index]
+            out[index] = (model.stiffness + x * model.dashpot
+                          + sum(g * x / (r + x) for g, r in zip(model.weights, model.rates)))
+        return out
     if name == "Maxwell":
         return young * iw * viscosity / (young + iw * viscosity)
     if name == "KelvinVoigt":
@@ -615,8 +643,17 @@ def maxwell_discrete_modulus(relaxation, omega, dt, young, viscosity):
     return b * (e - 1.0) / (e - a)
 
 
-def closed_form(ds):
+def closed_form(ds, law=None):
     """The closed-form E* of a :func:`dma` Dataset's law at its frequencies,
-    from its material variables."""
-    return complex_modulus(ds.attrs["law_class"], ds.omega.values,
+    from its material variables; ``law`` the law object, for a law of a
+    user's (:func:`complex_modulus`), else its class name in the attrs."""
+    return complex_modulus(ds.attrs["law_class"] if law is None else law, ds.omega.values,
                            *(ds[k].values for k in LAW_COLUMNS))
+
+
+def _own_model(law, material):
+    """The :class:`studies.compare_laws.Model` of a user's law from the
+    material columns (moduli, viscosities) in place of k, c, k_K, c_K."""
+    from viscobond.studies.compare_laws import _own_model as own
+
+    return own(law, tuple(material[k] for k in LAW_COLUMNS))

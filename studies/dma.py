@@ -5,18 +5,25 @@ bonds, against the laws' closed forms.
 What runs
 ---------
 1. One bond (:func:`studies.characterisation.bond`: two prescribed spheres,
-   no free mass, so no inertia at any frequency), for Maxwell, Kelvin-Voigt
-   and Burgers (relaxation "exponential" and "explicit"), at w tau from
-   1e-2 to 1e2 (tau = eta / E; Burgers with E_K = E, eta_K = eta / 2): the
-   strain eps = 1e-4 sin(w t), the stress and strain fitted over 4 whole
-   periods after the transient (:func:`studies.characterisation.dma`), E* =
-   sigma_hat / eps_hat with sigma = F / A and eps = (L_b - L_init) / L_init,
-   the definitions in which the bond's response is the law's
-   (characterisation's docstring). The step is a period / 256, at most the
-   law's fastest time scale / 16 (``--smoke``: a period / 128, Burgers'
-   time scale / 8, 2 periods fitted). Errors are |E'_sim - E'| / |E*| and
-   |E''_sim - E''| / |E*| (the stress amplitude is the scale a measurement
-   has), and each also relative to itself.
+   no free mass, so no inertia at any frequency), for Maxwell, Kelvin-Voigt,
+   Burgers (relaxation "exponential" and "explicit") and, where the
+   checkout has docs/examples/zener.py (a law written in a user's script,
+   loaded as the benchmark loads it), Zener with ``relaxed`` = 0.5 (the
+   standard linear solid; its closed form from the script's
+   ``relaxation_modulus``, :func:`studies.characterisation.complex_modulus`),
+   at w tau from 1e-2 to 1e2 (tau = eta / E; Burgers with E_K = E, eta_K =
+   eta / 2): the strain eps = 1e-4 sin(w t), the stress and strain fitted
+   over 4 whole periods after the transient
+   (:func:`studies.characterisation.dma`), E* = sigma_hat / eps_hat with
+   sigma = F / A and eps = (L_b - L_init) / L_init, the definitions in which
+   the bond's response is the law's (characterisation's docstring). The
+   step of each frequency and law is :func:`bond_step` (below: E' and E''
+   each within :data:`ACCURACY` of the closed form, relative to itself);
+   the explicit updates run at their exponential twin's step, to show their
+   first-order error there. ``--smoke``: 5 frequencies, not 9; 1 period
+   fitted, not 4; the same steps. Errors are reported relative to each
+   modulus itself (|E'_sim - E'| / E', |E''_sim - E''| / E''), the issue's
+   measure, and relative to |E*| (the scale a measurement has).
 2. The explicit update at a coarse step (a period / 16, at most tau / 2)
    against the exponential one at the same step: the explicit update's
    first-order gap, and both against the exact E* of their own discrete
@@ -31,16 +38,53 @@ What runs
    closed form and against the exact steady state of the column with its
    masses (:func:`studies.characterisation.column_modulus`).
 
-Kelvin-Voigt's dashpot acts on the half-step velocity (its kernel), a lag
-of dt / 2 against the spring: its E' carries eta w (1 - cos w dt) / (w dt) ~
-E'' w dt / 2, first order, which a period / 4096 keeps below 1e-3 of |E*|
-(the study uses it for Kelvin-Voigt).
+The step (:func:`bond_step`)
+----------------------------
+The driven sphere follows the samples eps_k = eps(k dt), linearly in
+between (:class:`systems.motion.PrescribedMotion`), and each law's update
+turns that path into a discrete transfer function E*_dt, whose distance
+from E* sets the step.
+
+* Updates exact for the piecewise-linear path (Maxwell's and Burgers'
+  "exponential", the Zener arm's: Maxwell's update): for each term g e^{-r t}
+  of the relaxation modulus, E*_dt = b (e^{i w dt} - 1) / (e^{i w dt} - a),
+  a = e^{-z}, b = g (1 - e^{-z}) / z, z = r dt
+  (:func:`studies.characterisation.maxwell_discrete_modulus`), which is
+  E* (1 - i eps) to O(dt^3) with eps = w dt z / 12. Splitting the factor,
+  dE' = eps E'' and dE'' = -eps E', so relative to themselves, with
+  E'' / E' = 1 / (w tau), tau = 1 / r::
+
+      |dE'| / E' = z^2 / 12,    |dE''| / E'' = (w dt)^2 / 12
+
+  Burgers' and Zener's E' and E'' are sums of such terms (Burgers' two
+  weights are positive, Zener adds a constant to E'), so each modulus's
+  relative error is at most the largest term's: dt <= sqrt(12 a) min(1 / w,
+  t_f), t_f the fastest time scale (:func:`studies.characterisation.
+  time_scales`; Burgers 1 / r_2), keeps both below a.
+* Kelvin-Voigt's dashpot acts on the step's increment (its kernel: the
+  half-step velocity), so E*_dt = E + eta (1 - e^{-i w dt}) / dt exactly:
+
+      E'_dt - E' = eta (1 - cos w dt) / dt <= E (w tau) (w dt) / 2
+      |E''_dt - E''| / E'' = 1 - sin(w dt) / (w dt) <= (w dt)^2 / 6
+
+  relative to E' = E the first is first order in dt and grows with w tau,
+  so dt <= min(2 a / (w^2 tau), sqrt(6 a) / w): at w tau = 1e2 and a =
+  5e-4, w dt = 1e-5, 6.3e5 steps a period.
+
+:data:`ACCURACY` a = 5e-4 is the issue's 1e-3 with a margin of two (for
+the fit and the transient left, e^-12 of the signal). The step is then
+shortened so that a period is a whole number of 64 samples. The one bond
+costs about 2 us a step, so Kelvin-Voigt's 6.3e5 steps a period at the
+top of the sweep (3 million steps for its 5 periods) take seconds.
 """
 
 from __future__ import annotations
 
+import functools
+import importlib.util
 import math
 import os
+import sys
 import time as _time
 
 import numpy as np
@@ -54,21 +98,57 @@ from viscobond.systems.bond_laws import Burgers, KelvinVoigt, Maxwell
 YOUNG, TAU, KELVIN_YOUNG, KELVIN_VISCOSITY = 1e8, 1e-5, 1.0, 0.5
 #: The strain amplitude.
 STRAIN = 1e-4
+#: The single-bond runs' accuracy target a: |dE'| / E' and |dE''| / E''
+#: (module docstring, "The step").
+ACCURACY = 5e-4
+#: Zener's relaxed spring over its arm's modulus (the benchmark's choice).
+ZENER_RELAXED = 0.5
 
 
-def laws(smoke=False):
-    """(name, law, steps per period, steps per fastest time scale) of the
-    single-bond sweep (module docstring; ``smoke``: 128 steps per period,
-    Burgers 8 per time scale, its update's error at w tau = 1e-2 staying
-    below 2e-4)."""
-    per_period = 128 if smoke else 256
+@functools.cache
+def zener():
+    """The guide's Zener law (docs/examples/zener.py) with ``relaxed`` =
+    :data:`ZENER_RELAXED`, loaded as the benchmark loads it; None where the
+    checkout has no such script."""
+    from viscobond.studies.benchmark import ZENER
+
+    if not ZENER.exists():
+        return None
+    spec = importlib.util.spec_from_file_location("zener", ZENER)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["zener"] = module
+    spec.loader.exec_module(module)
+    return module.Zener(relaxed=ZENER_RELAXED)
+
+
+def laws():
+    """(name, law, the name of the law whose step it runs at) of the
+    single-bond sweep (module docstring, 1)."""
     out = []
-    for mode in ("exponential", "explicit"):
-        out.append((f"Maxwell-{mode}", Maxwell(relaxation=mode), per_period, 16))
-    out.append(("KelvinVoigt", KelvinVoigt(), 4096, 16))
-    for mode in ("exponential", "explicit"):
-        out.append((f"Burgers-{mode}", Burgers(relaxation=mode), per_period, 8 if smoke else 16))
+    for law_class in (Maxwell, Burgers):
+        for mode in ("exponential", "explicit"):
+            out.append((f"{law_class.__name__}-{mode}", law_class(relaxation=mode),
+                        f"{law_class.__name__}-exponential"))
+    out.insert(2, ("KelvinVoigt", KelvinVoigt(), "KelvinVoigt"))
+    law = zener()
+    if law is not None:
+        out.append(("Zener-exponential", law, "Zener-exponential"))
     return out
+
+
+def bond_step(law, omega, fastest, tau=TAU, accuracy=ACCURACY):
+    """The step [s] of the single-bond run of ``law`` at ``omega`` [rad/s]
+    that keeps E' and E'' each within ``accuracy`` of the closed form,
+    relative to itself (module docstring, "The step"): Kelvin-Voigt
+    min(2 a / (w^2 tau), sqrt(6 a) / w); an update exact for the
+    piecewise-linear path sqrt(12 a) min(1 / w, ``fastest``), ``fastest``
+    the material's fastest time scale [s]."""
+    if isinstance(law, KelvinVoigt):
+        return min(2 * accuracy / (omega**2 * tau), math.sqrt(6 * accuracy) / omega)
+    if getattr(law, "relaxation", "exponential") != "exponential":
+        raise ValueError(f"bond_step: no error bound for {law!r}; run it at its exponential "
+                         f"twin's step")
+    return math.sqrt(12 * accuracy) * min(1 / omega, fastest)
 
 
 def material(tau=TAU):
@@ -77,10 +157,11 @@ def material(tau=TAU):
             "kelvin_viscosity": KELVIN_VISCOSITY * YOUNG * tau}
 
 
-def errors(ds):
-    """Errors of a dma Dataset against its closed form: |dE'| / |E*|,
-    |dE''| / |E*|, |dE'| / |E'| and |dE''| / |E''| (frequency,)."""
-    exact = ch.closed_form(ds)
+def errors(ds, law=None):
+    """Errors of a dma Dataset against its closed form (``law``: the law
+    object, for a user's law): |dE'| / |E*|, |dE''| / |E*|, |dE'| / E' and
+    |dE''| / E'' (frequency,)."""
+    exact = ch.closed_form(ds, law)
     scale = np.abs(exact)
     d_storage, d_loss = ds.storage.values - exact.real, ds.loss.values - exact.imag
     return {"storage_error": d_storage / scale, "loss_error": d_loss / scale,
@@ -94,8 +175,8 @@ def _stack(rows, names, dim):
                      combine_attrs="drop_conflicts")
 
 
-def _with_errors(ds):
-    for key, value in errors(ds).items():
+def _with_errors(ds, law=None):
+    for key, value in errors(ds, law).items():
         units = "Pa" if key.endswith("exact") else "1"
         ds[key] = ("frequency", value, {"units": units})
     return ds
@@ -108,20 +189,30 @@ def _annotate(ds, wtau):
 def single_bond(wtau, coarse=False, smoke=False):
     """The single-bond sweep of every law (module docstring, 1), or with
     ``coarse`` the Maxwell updates at a coarse step (2). Stacked along
-    ``law``; ``smoke``: see :func:`laws`, and 2 periods fitted, not 4."""
+    ``law``; ``smoke``: 1 period fitted, not 4 (the fit of whole periods
+    is exact for the steady state whatever their number)."""
     rows, names = [], []
     frequencies = wtau / TAU / (2 * math.pi)
-    entries = laws(smoke) if not coarse else [(n, law, 16, 2) for n, law, _, _ in laws()
-                                              if n.startswith("Maxwell")]
-    for name, law, per_period, per_tau in entries:
+    every_law = laws()
+    chosen = {name: law for name, law, _ in every_law}
+    if coarse:
+        entries = [(n, law, None) for n, law in chosen.items() if n.startswith("Maxwell")]
+    else:
+        entries = [(n, law, chosen[twin]) for n, law, twin in every_law]
+    for name, law, twin in entries:
         specimen = ch.bond(law, **material())
-        ds = ch.dma(specimen, frequencies, strain=STRAIN, steps_per_period=per_period,
-                    steps_per_tau=per_tau, periods=2 if smoke else 4)
-        ds = _with_errors(ds)
+        if twin is None:
+            steps = dict(steps_per_period=16, steps_per_tau=2)
+        else:
+            fastest = ch.time_scales(ch.bond(twin, **material()))[0]
+            steps = dict(dt=lambda f, twin=twin, fastest=fastest:
+                         bond_step(twin, 2 * math.pi * f, fastest))
+        ds = ch.dma(specimen, frequencies, strain=STRAIN, periods=1 if smoke else 4, **steps)
+        ds = _with_errors(ds, law)
         if coarse:
             ds["discrete_storage"], ds["discrete_loss"] = (
                 ("frequency", part) for part in _discrete(ds, law.relaxation))
-        rows.append(_annotate(ds.drop_vars(["steps"]), wtau))
+        rows.append(_annotate(ds, wtau))
         names.append(name)
     return _stack(rows, names, "law")
 
@@ -202,15 +293,16 @@ def run(out=".", smoke=False):
     _plot(out, bond, coarse, assembly)
     print(f"dma: one bond, {len(bond.law)} laws, w tau = {wtau[0]:g} .. {wtau[-1]:g} "
           f"({wtau.size} points), in {elapsed:.1f} s")
-    print(f"  {'law':<22}{'max |dE`|/|E*|':>16}{'max |dE``|/|E*|':>17}{'max |dE`|/E`':>14}"
-          f"{'max |dE``|/E``':>16}")
+    print(f"  {'law':<26}{'max |dE`|/|E*|':>16}{'max |dE``|/|E*|':>17}{'max |dE`|/E`':>14}"
+          f"{'max |dE``|/E``':>16}{'steps':>12}")
     for part, table in (("", bond), ("coarse ", coarse)):
         for name in table.law.values:
             row = table.sel(law=name)
-            print(f"  {part + name:<22}"
+            print(f"  {part + name:<26}"
                   + "".join(f"{float(np.abs(row[v]).max()):{w}.2e}" for v, w in
                             (("storage_error", 16), ("loss_error", 17),
-                             ("storage_error_self", 14), ("loss_error_self", 16))))
+                             ("storage_error_self", 14), ("loss_error_self", 16)))
+                  + f"{int(row.steps.sum()):12d}")
     for name in coarse.law.values:
         row = coarse.sel(law=name)
         gap = max(float(np.abs(row.storage - row.discrete_storage).max()),
@@ -231,6 +323,7 @@ def _plot(out, bond, coarse, assembly):
     fig, axes = figure(nrows=2, ncols=2, figsize=(11, 7.5), sharex=True)
     (moduli, tan, err, gap) = axes.ravel()
     fine = np.logspace(-2.2, 2.2, 200)
+    by_name = {name: law for name, law, _ in laws()}
     for k, name in enumerate(bond.law.values):
         row = bond.sel(law=name)
         colour = f"C{k}"
@@ -239,10 +332,10 @@ def _plot(out, bond, coarse, assembly):
         moduli.loglog(row.w_tau, row.loss / YOUNG, "s", color=colour, ms=4, mfc="none",
                       label=f"{name} E''")
         tan.loglog(row.w_tau, row.tan_delta, "o", color=colour, ms=4, label=name)
-        err.loglog(row.w_tau, np.maximum(np.hypot(row.storage_error, row.loss_error), 1e-12),
+        err.loglog(row.w_tau, np.maximum(np.maximum(np.abs(row.storage_error_self),
+                                                    np.abs(row.loss_error_self)), 1e-12),
                    "-o", color=colour, ms=3, label=name)
-        law = name.split("-")[0]
-        exact = ch.complex_modulus(law, fine / TAU, *material().values())
+        exact = ch.complex_modulus(by_name[name], fine / TAU, *material().values())
         moduli.loglog(fine, exact.real / YOUNG, "-", color=colour, lw=0.8)
         moduli.loglog(fine, exact.imag / YOUNG, "--", color=colour, lw=0.8)
         tan.loglog(fine, exact.imag / exact.real, "-", color=colour, lw=0.8)
@@ -263,7 +356,8 @@ def _plot(out, bond, coarse, assembly):
         ax.legend(fontsize=7)
     moduli.set(ylabel=label(r"$E', E'' / E$", "1"), title="One bond: E' (o, -), E'' (s, --)")
     tan.set(ylabel=label(r"tan $\delta$", "1"), title="Loss factor")
-    err.set(title="One bond, fine step: error against the closed form")
+    err.set(title="One bond at bond_step: error against the closed form",
+            ylabel=label(r"max($|\delta E'|/E'$, $|\delta E''|/E''$)", "1"))
     gap.set(title="Coarse step (explicit vs exponential); chain and block")
     moduli.legend(fontsize=6, ncol=2)
     save(fig, out, "dma.png")

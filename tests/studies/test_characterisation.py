@@ -95,7 +95,8 @@ def test_block_geometry():
 def test_closed_forms():
     """Maxwell's E', E'' as written in the issue; Burgers' 1 / J* against its
     relaxation modulus (compare_laws.burgers_model, Findley et al.) through
-    E* = sum g_i i w / (r_i + i w); Kelvin-Voigt E + i w eta."""
+    E* = sum g_i i w / (r_i + i w); Kelvin-Voigt E + i w eta; a user's law
+    from its relaxation modulus (the standard linear solid)."""
     w = np.logspace(-2, 2, 9) / TAU
     x = w * TAU
     maxwell = ch.complex_modulus("Maxwell", w, E, ETA)
@@ -106,6 +107,14 @@ def test_closed_forms():
     assert np.allclose(ch.complex_modulus(Burgers(), w, E, ETA, 0.7 * E, 3 * ETA), prony,
                        rtol=1e-12, atol=0)
     assert np.array_equal(ch.complex_modulus(KelvinVoigt(), w, E, ETA), E + 1j * w * ETA)
+
+    class StandardLinearSolid:   # a user's law: its relaxation modulus, as compare-laws takes it
+        def relaxation_modulus(self, k, c, k_kelvin, c_kelvin):
+            return {"stiffness": 0.5 * k, "weights": (k,), "rates": (k / c,)}
+
+    sls = ch.complex_modulus(StandardLinearSolid(), w, E, ETA)
+    assert np.allclose(sls.real, E * (0.5 + x**2 / (1 + x**2)), rtol=1e-14)
+    assert np.allclose(sls.imag, E * x / (1 + x**2), rtol=1e-14)
     with pytest.raises(ValueError, match="no closed form for law 'Trapezoid'"):
         ch.complex_modulus("Trapezoid", w, E)
 

@@ -1,24 +1,26 @@
 """The DMA study (studies/dma.py), from one smoke run through ``viscobond
-study dma``: one bond of every law against its closed form over w tau = 1e-2
-.. 1e2, the explicit update's gap at a coarse step (which its own discrete
+study dma``: one bond of every law (Maxwell, Kelvin-Voigt, Burgers and,
+where docs/examples/zener.py exists, the guide's Zener) against its closed
+form over w tau = 1e-2 .. 1e2, each of E' and E'' within 1e-3 of itself;
+the explicit update's gap at a coarse step (which its own discrete
 recursion predicts), the chain and block with free masses against the
 column's exact steady state, and the files written.
 
-Why the tolerances hold. The runs prescribe the strain at every step
-(PrescribedMotion), piecewise linear between the steps, and the exponential
-updates are exact for that path: a Maxwell bond then meets the closed form
-of its recursion, E*_dt = E* (1 - i w dt z / 12 + O(dt^3)) with z = dt / tau
-(characterisation.maxwell_discrete_modulus). With the smoke's 128 steps per
-period and dt <= tau / 16 that is |dE''| / E'' <= (w dt)^2 / 12 = 2.0e-4 and
-|dE'| / E' <= 3.3e-4 (at w tau = 1e-2, where E' = E (w tau)^2 is smallest);
-Burgers' exponential update has the same order (dt <= its fastest time
-scale / 8: 1e-4 at w tau = 1e-2); the transients left after 12 slow time
-scales are e^-12 = 6e-6 of the signal. So 1e-3 holds with a margin of three,
-each modulus relative to itself. Kelvin-Voigt's dashpot acts on the
-half-step velocity (its kernel): E*_dt = E + eta (1 - e^{-i w dt}) / dt
-exactly, whose E' is E + E'' w dt / 2 to first order; at 4096 steps per
-period that is 7.7e-4 of |E*|, so Kelvin-Voigt is held to 1e-3 of |E*|,
-and to its discrete form to 1e-6."""
+Why the tolerances hold (dma's docstring, "The step"). The runs prescribe
+the strain at every step (PrescribedMotion), piecewise linear between the
+steps, and each law's update has a discrete transfer function E*_dt. The
+exponential updates (Maxwell, Burgers, the Zener arm) are exact for that
+path: per relaxation term |dE'| / E' = z^2 / 12 and |dE''| / E'' =
+(w dt)^2 / 12 (z = dt / tau), and dma.bond_step picks dt = sqrt(12 a)
+min(1 / w, fastest time scale) with a = 5e-4, so each is below 5e-4 (the
+smoke measured 5.0e-4 for Maxwell's E' at w tau = 1e-2, where E' = E (w
+tau)^2 is smallest; 2.0e-4 for Burgers and Zener). Kelvin-Voigt's dashpot
+acts on the step's increment: E*_dt = E + eta (1 - e^{-i w dt}) / dt
+exactly, so E'_dt - E = eta (1 - cos w dt) / dt <= E (w tau)(w dt) / 2,
+first order, and bond_step takes w dt <= 2 a / (w tau) (6.3e5 steps a
+period at w tau = 1e2): 5.0e-4 measured. The transients left after 12
+slow time scales are e^-12 = 6e-6 of the signal. So 1e-3 holds with a
+margin of two, each modulus relative to itself."""
 
 import math
 
@@ -45,43 +47,66 @@ def bond(smoke):
     return ds[names].rename({v: v[5:] for v in names})
 
 
+def laws():
+    """The single-bond laws the study runs: Zener where the script exists."""
+    names = ["Maxwell-exponential", "Maxwell-explicit", "KelvinVoigt", "Burgers-exponential",
+             "Burgers-explicit"]
+    return names + (["Zener-exponential"] if dma.zener() is not None else [])
+
+
 def test_registered_and_files(smoke, saved_plots):
     out, ds, printed = smoke
     assert studies.STUDIES["dma"] is dma.run
     assert (out / "dma.png").stat().st_size > 1000
     saved_plots.assert_units("dma.png")
     with xr.open_dataset(out / "dma.nc") as nc:
-        assert set(nc.law.values.tolist()) == {"Maxwell-exponential", "Maxwell-explicit",
-                                               "KelvinVoigt", "Burgers-exponential",
-                                               "Burgers-explicit"}
+        assert nc.law.values.tolist() == laws()
         assert nc.w_tau.values.min() == pytest.approx(1e-2)
         assert nc.w_tau.values.max() == pytest.approx(1e2)
     assert "Maxwell-exponential" in printed and "inertia ratio measured" in printed
 
 
-@pytest.mark.parametrize("law", ["Maxwell-exponential", "Burgers-exponential"])
-def test_exponential_updates_meet_the_closed_forms(smoke, law):
+def closed_form(law, x):
+    """E* / E at w tau = x, written out here (issue 20's Maxwell; Kelvin-
+    Voigt; Burgers' 1 / J*; the standard linear solid with relaxed spring
+    r E): not characterisation's complex_modulus."""
+    iwt = 1j * x
+    r = dma.ZENER_RELAXED
+    return {"Maxwell": x**2 / (1 + x**2) + 1j * x / (1 + x**2),
+            "KelvinVoigt": 1 + iwt,
+            "Burgers": 1 / (1 + 1 / iwt + 1 / (dma.KELVIN_YOUNG + iwt * dma.KELVIN_VISCOSITY)),
+            "Zener": r + x**2 / (1 + x**2) + 1j * x / (1 + x**2)}[law]
+
+
+@pytest.mark.parametrize("law", ["Maxwell-exponential", "KelvinVoigt", "Burgers-exponential",
+                                 "Zener-exponential"])
+def test_one_bond_meets_the_closed_forms_within_1e_3(smoke, law):
+    """E' and E'' each within 1e-3 of itself at every w tau of the sweep."""
+    if law not in laws():
+        pytest.skip("docs/examples/zener.py is not in this checkout")
     row = bond(smoke).sel(law=law)
     assert row.w_tau.size == 5
     assert np.abs(row.storage_error_self).max() < 1e-3
     assert np.abs(row.loss_error_self).max() < 1e-3
-    # the storage and loss as the issue writes Maxwell's
-    if law.startswith("Maxwell"):
-        x = row.w_tau.values
-        assert np.allclose(row.storage, dma.YOUNG * x**2 / (1 + x**2), rtol=1e-3, atol=0)
-        assert np.allclose(row.loss, dma.YOUNG * x / (1 + x**2), rtol=1e-3, atol=0)
-        assert np.allclose(row.tan_delta, 1 / x, rtol=2e-3, atol=0)
+    exact = dma.YOUNG * closed_form(law.split("-")[0], row.w_tau.values)
+    np.testing.assert_allclose(row.storage, exact.real, rtol=1e-3, atol=0)
+    np.testing.assert_allclose(row.loss, exact.imag, rtol=1e-3, atol=0)
+    np.testing.assert_allclose(row.tan_delta, exact.imag / exact.real, rtol=2e-3, atol=0)
 
 
-def test_kelvin_voigt_meets_its_closed_and_discrete_forms(smoke):
+def test_kelvin_voigt_is_its_discrete_form_and_needs_the_step(smoke):
+    """The run is E + eta (1 - e^{-i w dt}) / dt to round-off; at the same
+    w tau the step of a period / 4096 (issue 20's first attempt) would miss
+    E' by 7.7e-2 at w tau = 1e2, bond_step's is within 1e-3."""
     row = bond(smoke).sel(law="KelvinVoigt")
-    assert np.abs(row.storage_error).max() < 1e-3
-    assert np.abs(row.loss_error).max() < 1e-3
-    # E + eta (1 - e^{-i w dt}) / dt: the dashpot on the half-step velocity
     w, dt = row.omega.values, row.dt.values
-    discrete = dma.YOUNG + dma.YOUNG * dma.TAU * (1 - np.exp(-1j * w * dt)) / dt
+    eta = dma.YOUNG * dma.TAU
+    discrete = lambda step: dma.YOUNG + eta * (1 - np.exp(-1j * w * step)) / step  # noqa: E731
     simulated = row.storage.values + 1j * row.loss.values
-    assert np.abs(simulated - discrete).max() < 1e-6 * np.abs(discrete).min()
+    assert np.abs(simulated - discrete(dt)).max() < 1e-6 * np.abs(discrete(dt)).min()
+    coarse = discrete(2 * np.pi / w / 4096)
+    assert coarse.real[-1] / dma.YOUNG - 1 == pytest.approx(0.077, rel=1e-2)
+    assert np.all(np.abs(discrete(dt).real / dma.YOUNG - 1) < 1e-3)
 
 
 def test_explicit_gap_at_a_coarse_step_is_the_update(smoke):
