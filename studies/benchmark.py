@@ -111,7 +111,6 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import gc
-import importlib.util
 import json
 import math
 import os
@@ -676,12 +675,10 @@ def _laws():
     laws = [("Maxwell", Maxwell(relaxation="exponential")), ("Elastic", Elastic()),
             ("KelvinVoigt", KelvinVoigt()), ("Burgers", Burgers(relaxation="exponential")),
             ("Burgers relax_moments", Burgers(relaxation="exponential", relax_moments=True))]
-    if ZENER.exists():
-        spec = importlib.util.spec_from_file_location("zener", ZENER)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules["zener"] = module
-        spec.loader.exec_module(module)
-        laws.append(("Zener (user script)", module.Zener(relaxed=0.5)))
+    from viscobond.studies.dma import zener
+
+    if zener() is not None:
+        laws.append(("Zener (user script)", zener()))
     return laws
 
 

@@ -101,14 +101,14 @@ STRAIN = 1e-4
 #: The single-bond runs' accuracy target a: |dE'| / E' and |dE''| / E''
 #: (module docstring, "The step").
 ACCURACY = 5e-4
-#: Zener's relaxed spring over its arm's modulus (the benchmark's choice).
+#: Zener's relaxed spring over its arm's modulus (the benchmark's too).
 ZENER_RELAXED = 0.5
 
 
 @functools.cache
 def zener():
     """The guide's Zener law (docs/examples/zener.py) with ``relaxed`` =
-    :data:`ZENER_RELAXED`, loaded as the benchmark loads it; None where the
+    :data:`ZENER_RELAXED` (this study's and the benchmark's); None where the
     checkout has no such script."""
     from viscobond.studies.benchmark import ZENER
 
