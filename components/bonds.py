@@ -81,6 +81,8 @@ class Bonds(Table):
         Column("kelvin_bend", unit="rad",
                doc="bending rotation of the Kelvin arm (Burgers, relax_moments)", **_VEC,
                lazy=True),
+        Column("image", shape=(3,), dtype=np.int64, default=0, lazy=True,
+               doc="periodic image of particle j: the bond joins x_i to x_j + H image"),
         Column("intact", dtype=np.bool_, default=True, doc="bond transmits load"),
         Column("broken_time", unit="s", default=np.nan, doc="time the bond broke"),
         Column("normal", shape=(3,), check="finite",
@@ -107,29 +109,43 @@ class Bonds(Table):
         return bonds
 
     @classmethod
-    def from_gap(cls, particles, tolerance, **options) -> "Bonds":
+    def from_gap(cls, particles, tolerance, cell=None, **options) -> "Bonds":
         """A table bonding every pair whose surface gap is at most ``tolerance``
-        [m]; see :meth:`add_within_gap`."""
+        [m] (across the boundary of a periodic ``cell`` too); see
+        :meth:`add_within_gap`."""
         bonds = cls()
-        bonds.add_within_gap(particles, tolerance, **options)
+        bonds.add_within_gap(particles, tolerance, cell=cell, **options)
         return bonds
 
-    def add_within_gap(self, particles, tolerance, **options) -> range:
+    def add_within_gap(self, particles, tolerance, cell=None, **options) -> range:
         """Bond every pair whose surface gap |x_j - x_i| - r_i - r_j is at most
         ``tolerance`` [m] (negative: only pairs overlapping by more than that).
-        Options as for :meth:`add_pairs`."""
+        With a periodic ``cell`` (:class:`components.cell.Cell`) the pairs
+        across its boundary too: each bond joins x_i to the minimum image
+        x_j + H k within the gap, k kept in ``image``. Options as for
+        :meth:`add_pairs`."""
         from viscobond.systems.kernels.neighbour_search import pairs_within_gap
 
         if not (isinstance(tolerance, (int, float, np.floating, np.integer))
                 and not isinstance(tolerance, bool) and np.isfinite(tolerance)):
             raise TableError(f"Bonds.add_within_gap: tolerance must be a finite number [m], "
                              f"got {tolerance!r}")
-        pairs = pairs_within_gap(particles.position, particles.radius, float(tolerance))
-        return self.add_pairs(particles, pairs, **options)
+        if cell is None:
+            pairs = pairs_within_gap(particles.position, particles.radius, float(tolerance))
+            return self.add_pairs(particles, pairs, **options)
+        from viscobond.systems.kernels.periodic import pairs_within_gap_periodic
+        from viscobond.systems.periodic import check_width
+
+        check_width(cell, 2 * float(particles.radius.max()) + float(tolerance),
+                    "Bonds.add_within_gap")
+        pairs, image = pairs_within_gap_periodic(particles.position, particles.radius,
+                                                 float(tolerance), cell.matrix[0],
+                                                 cell.periodic[0])
+        return self.add_pairs(particles, pairs, cell=cell, image=image, **options)
 
     def add_pairs(self, particles, pairs, *, young, poisson, radius=None, radius_ratio=None,
                   viscosity=np.inf, sigma_max=np.inf, tau_max=np.inf, kelvin_young=np.inf,
-                  kelvin_viscosity=np.inf, length="surface") -> range:
+                  kelvin_viscosity=np.inf, length="surface", cell=None, image=None) -> range:
         """Bond explicit pairs of particles; return the range of the new rows.
 
         Parameters
@@ -148,6 +164,11 @@ class Bonds(Table):
             L_init as the distance between the points where the bond cylinder
             leaves the spheres (SPEC.md, the default) or, as MUSEN's elastic
             bond does, the centre distance.
+        cell : Cell, optional
+            The periodic cell of ``image``.
+        image : (n, 3) int array, optional
+            Each bond joins x_i to the image x_j + H image of particle j
+            (H the matrix of ``cell``; default 0: x_j itself).
         """
         pairs = np.asarray(pairs)
         if pairs.size == 0:
@@ -191,6 +212,20 @@ class Bonds(Table):
             raise TableError(f"Bonds.radius: bond radius {rb[b]} of pair ({i[b]}, {j[b]}) is "
                              f"larger than the smaller particle radius {min(r1[b], r2[b])}")
         rc = particles.position[j] - particles.position[i]
+        images = {}
+        if image is not None:
+            if cell is None:
+                raise TableError("Bonds.add_pairs: an image needs the cell (cell=)")
+            k = np.asarray(image)
+            if k.shape != (len(i), 3) or k.dtype.kind not in "iu":
+                raise TableError(f"Bonds.image: expected an ({len(i)}, 3) integer array, got "
+                                 f"shape {k.shape} of {k.dtype}")
+            if np.any(k[:, ~cell.periodic[0]]):
+                raise TableError("Bonds.image: a non-zero image along an axis the cell does "
+                                 "not repeat")
+            rc = rc + k @ cell.matrix[0].T
+            if np.any(k):  # else the lazy default: no memory
+                images["image"] = k.astype(np.int64)
         d = np.linalg.norm(rc, axis=1)
         if length == "surface":
             length_init = bond_length(d, r1, r2, rb)
@@ -210,7 +245,7 @@ class Bonds(Table):
         return self.add(i=i, j=j, radius=rb, young=young, poisson=poisson,
                         viscosity=viscosity, sigma_max=sigma_max, tau_max=tau_max,
                         length_init=length_init, distance_init=d, normal=rc / d[:, None],
-                        **kelvin)
+                        **kelvin, **images)
 
     # -- consistency (see Table.validate) ------------------------------------------
     def _check_tables(self, tables):

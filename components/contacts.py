@@ -32,6 +32,8 @@ class Contacts(Table):
         _HISTORY,
         _OVERLAP,
         Column("force", shape=(3,), unit="N", doc="contact force on particle i"),
+        Column("image", shape=(3,), dtype=np.int64, default=0, lazy=True,
+               doc="periodic image of particle j: the contact is between x_i and x_j + H image"),
     )
 
 

@@ -8,8 +8,13 @@ def default_pipeline(scene, law=None, breakage=True, damping=0.0, gravity=None, 
     """The standard pipeline, as a list to edit or use::
 
         [NeighbourSearch, ContactForce(contact)], BondKinematics, BondForce(law),
-        [BondBreakage], [Gravity], *loads, *servos, [LocalDamping], *recorders,
-        Leapfrog, [WallMotion], [MeshMotion]
+        [BondBreakage], [Gravity], *loads, [CellStress], *servos, [LocalDamping],
+        *recorders, Leapfrog or PeriodicLeapfrog, [WallMotion], [MeshMotion]
+
+    A scene with a periodic cell (a ``cell`` table,
+    :class:`components.cell.Cell`) gets PeriodicLeapfrog, which advances
+    the cell, in Leapfrog's place, and CellStress (its Love-Weber stress,
+    run only when a servo or a recorder reads it).
 
     Parameters
     ----------
@@ -45,6 +50,7 @@ def default_pipeline(scene, law=None, breakage=True, damping=0.0, gravity=None, 
     from viscobond.systems import (BondBreakage, BondForce, BondKinematics, ContactForce, Gravity,
                                    Leapfrog, LocalDamping, NeighbourSearch, WallMotion)
     from viscobond.systems.contact_force import MeshMotion
+    from viscobond.systems.periodic import CellStress, PeriodicLeapfrog
 
     pipeline = []
     if contact is not None:
@@ -58,12 +64,15 @@ def default_pipeline(scene, law=None, breakage=True, damping=0.0, gravity=None, 
     if gravity is not None:
         pipeline.append(Gravity(gravity))
     pipeline += list(loads)
+    periodic = "cell" in scene.tables
+    if periodic:
+        pipeline.append(CellStress())
     servos = list(servos)
     pipeline += servos
     if damping:
         pipeline.append(LocalDamping(damping))
     pipeline += list(recorders)
-    pipeline.append(Leapfrog())
+    pipeline.append(PeriodicLeapfrog() if periodic else Leapfrog())
     driven = {getattr(s, "table", None) for s in servos}
     if "walls" in scene.tables:
         pipeline.append(WallMotion(driven="walls" in driven))

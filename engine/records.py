@@ -14,9 +14,10 @@ _ROW_DIMS = {(): (), (3,): ("xyz",), (3, 3): ("xyz", "xyz_")}
 #: (underscores as spaces).
 ROWS = {"particles": "particle", "bonds": "bond", "walls": "wall", "contacts": "contact",
         "wall_contacts": "wall_contact", "meshes": "mesh", "triangles": "triangle",
-        "mesh_contacts": "mesh_contact"}
+        "mesh_contacts": "mesh_contact", "cell": "cell"}
 #: Entity dimension of each table a Recorder samples (those of fixed rows).
-ENTITY_DIM = {t: ROWS[t] for t in ("particles", "bonds", "walls", "meshes", "triangles")}
+ENTITY_DIM = {t: ROWS[t] for t in ("particles", "bonds", "walls", "meshes", "triangles",
+                                   "cell")}
 
 
 def variable_dims(table: str, column) -> tuple[str, ...]:

@@ -215,16 +215,31 @@ def bond_blocks(rc, k_a, k_s, k_b, k_tor, scale):
     return np.matmul(DS.transpose(0, 2, 1), np.matmul(C, DS))
 
 
-def _geometry(bonds, p, live):
+#: (image, cell matrix) of a scene without a periodic cell: no bond has an image
+NO_IMAGES = (np.zeros((0, 3), dtype=np.int64), np.zeros((3, 3)))
+
+
+def _images(scene, bonds):
+    """(the bonds' images (nb, 3), the cell matrix H) of a scene with a
+    periodic cell (:class:`components.cell.Cell`: a bond's branch vector is
+    x_j + H k - x_i), else :data:`NO_IMAGES`."""
+    cell = scene.tables.get("cell")
+    if cell is None:
+        return NO_IMAGES
+    return np.ascontiguousarray(bonds.peek("image"), dtype=np.int64), cell.matrix[0]
+
+
+def _geometry(bonds, p, live, images):
     """The arguments the streamed kernels share (systems.kernels.timestep:
     :func:`~systems.kernels.timestep.adjacency` of the live bonds, then
-    positions, the bond table's ends, rows, radii and lengths); the
-    per-particle lists of bond ends are the only per-bond array built."""
+    positions, the images and the cell (:func:`_images`), the bond table's
+    ends, rows, radii and lengths); the per-particle lists of bond ends are
+    the only per-bond array built."""
     from viscobond.systems.kernels.timestep import adjacency
 
     entries = np.empty(2 * len(live), np.int32 if 2 * len(live) < 2**31 else np.int64)
     offsets = adjacency(bonds.i, bonds.j, live, len(p), entries)
-    return (offsets, entries, p.position, bonds.i, bonds.j, live, bonds.radius,
+    return (offsets, entries, p.position, *images, bonds.i, bonds.j, live, bonds.radius,
             bonds.length_init)
 
 
@@ -348,8 +363,9 @@ def critical_timestep(scene, law=None, iterations: int | None = None) -> Critica
     laws, bonds, p, live, st, sr = _setup(scene, law)
     if iterations is None:
         iterations = min(ITERATIONS, max(0, SWEEP_BONDS // len(live) - 1))
-    moduli, viscous_limits, unstable = _declared(laws, bonds, p, live, st, sr)
-    geometry = _geometry(bonds, p, live)
+    images = _images(scene, bonds)
+    moduli, viscous_limits, unstable = _declared(laws, bonds, p, live, st, sr, images)
+    geometry = _geometry(bonds, p, live, images)
     bound, particle, w = block_bound(geometry, *moduli, 0, st, sr, int(iterations))
     if not bound > 0:
         raise ValueError("critical_timestep: nothing to estimate from: every bonded degree of "
@@ -378,9 +394,10 @@ def unstable_step(scene, law=None):
     (:func:`~systems.kernels.timestep.pair_modes`), so its memory does not
     grow with the bonds beyond one chunk's columns."""
     laws, bonds, p, live, st, sr = _setup(scene, law)
+    images = _images(scene, bonds)
     best = (math.inf, -1, "translational")
     for s in range(0, len(live), CHUNK):
-        ns = _chunk(laws, bonds, p, live[s:s + CHUNK], st, sr)
+        ns = _chunk(laws, bonds, p, live[s:s + CHUNK], st, sr, images)
         best = _unstable(ns, p, st, sr, _limits(ns), best)
     return _checked(best)
 
@@ -390,7 +407,8 @@ def _unstable(ns, p, st, sr, limits, best):
     chunk ``ns`` and its :func:`_limits`."""
     from viscobond.systems.kernels.timestep import pair_modes
 
-    w2, rotational = pair_modes(p.position, ns.i, ns.j, ns.k_a, ns.k_s, ns.k_b, ns.k_tor, st, sr)
+    w2, rotational = pair_modes(p.position, ns.image, ns.cell, ns.i, ns.j, ns.k_a, ns.k_s,
+                                ns.k_b, ns.k_tor, st, sr)
     b = int(np.argmax(w2))
     if w2[b] > 0 and 2.0 / math.sqrt(w2[b]) < best[0]:
         best = (2.0 / math.sqrt(w2[b]), int(ns.live[b]),
@@ -456,12 +474,14 @@ def _setup(scene, law):
     return laws, bonds, p, live, st, sr
 
 
-def _chunk(laws, bonds, p, live, st, sr):
+def _chunk(laws, bonds, p, live, st, sr, images=NO_IMAGES):
     """The :class:`LiveBonds` of the rows ``live`` with their stiffnesses
-    (k_a, k_s, k_b, k_tor from the laws' moduli), free ends and axial pair
-    w0^2."""
+    (k_a, k_s, k_b, k_tor from the laws' moduli), free ends, axial pair
+    w0^2, and their images and the cell matrix (``image``, ``cell``:
+    :func:`_images`)."""
     ns = LiveBonds(bonds, live)
     ns.laws, ns.n_particles, ns.st = laws, len(p), st
+    ns.image, ns.cell = (images[0][live] if len(images[0]) else images[0]), images[1]
     i, j = ns.i, ns.j
     R = ns.radius
     ns.A = np.pi * R**2
@@ -478,7 +498,7 @@ def _chunk(laws, bonds, p, live, st, sr):
     return ns
 
 
-def _declared(laws, bonds, p, live, st, sr):
+def _declared(laws, bonds, p, live, st, sr, images=NO_IMAGES):
     """What the laws declare over the live bonds, chunk by chunk: ((E, G)
     (live bonds,) [Pa], the stiffest where several laws share the table),
     (the largest Relaxing rate (live bonds,) [1/s] or None, the Dashpot
@@ -489,7 +509,7 @@ def _declared(laws, bonds, p, live, st, sr):
     unstable = (math.inf, -1, "translational")
     for s in range(0, len(live), CHUNK):
         c = slice(s, s + CHUNK)
-        ns = _chunk(laws, bonds, p, live[c], st, sr)
+        ns = _chunk(laws, bonds, p, live[c], st, sr, images)
         E[c], G[c] = ns.E, ns.G
         limits = _limits(ns)
         unstable = _unstable(ns, p, st, sr, limits, unstable)

@@ -285,6 +285,36 @@ def simple_cubic(radius, spacing, region):
     return _lattice(_CUBIC_CELL, _CUBIC_SITES, radius, spacing, region)
 
 
+def periodic_cubic(radius, spacing, counts, periodic=(True, True, True)):
+    """Equal spheres on a simple cubic lattice filling a periodic box: the
+    cell of ``counts`` (3 ints >= 1) spacings per axis and the sites at
+    (k + 1/2) spacing, k = 0 .. counts - 1, so the lattice continues across
+    every periodic face at the same spacing.
+
+    Returns ``(position, radius, cell)``: (n, 3) and (n,) float64 [m] sorted
+    by z, then y, then x, and the :class:`components.cell.Cell` (an
+    axis-aligned box periodic along ``periodic``), ready for
+    ``Bonds.from_gap(particles, tolerance, cell=cell, ...)``.
+
+    >>> x, r, cell = periodic_cubic(0.5, 1.0, (3, 3, 3))
+    >>> x.shape, cell.matrix[0].diagonal().tolist()
+    ((27, 3), [3.0, 3.0, 3.0])
+    """
+    from viscobond.components.cell import Cell
+
+    radius = _positive(radius, "radius")
+    spacing = _positive(spacing, "spacing")
+    counts = np.asarray(counts)
+    if counts.shape != (3,) or counts.dtype.kind not in "iu" or np.any(counts < 1):
+        raise ValueError(f"counts: expected 3 integers >= 1, got {np.asarray(counts).tolist()!r}")
+    axes = [np.arange(n) for n in counts]
+    index = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    x = spacing * (index + 0.5)
+    order = np.lexsort((x[:, 0], x[:, 1], x[:, 2]))
+    cell = Cell.box(spacing * counts.astype(np.float64), periodic=tuple(bool(f) for f in periodic))
+    return np.ascontiguousarray(x[order]), np.full(len(x), radius), cell
+
+
 def hcp(radius, region, spacing=None):
     """Equal spheres on a hexagonal close-packed lattice, filling a region.
 

@@ -9,9 +9,11 @@ from viscobond.systems.leapfrog import Leapfrog
 from viscobond.systems.loads import Gravity, PointLoad
 from viscobond.systems.motion import EndDamper, PrescribedMotion, PrescribedPath
 from viscobond.systems.neighbour_search import NeighbourSearch
+from viscobond.systems.periodic import CellStress, PeriodicLeapfrog
 from viscobond.systems.recorder import Recorder
 from viscobond.systems.servo import Ramp, Servo
 
-__all__ = ["BondBreakage", "BondForce", "BondKinematics", "ContactForce", "Gravity", "Leapfrog",
-           "EndDamper", "LocalDamping", "MeshMotion", "NeighbourSearch", "PointLoad",
+__all__ = ["BondBreakage", "BondForce", "BondKinematics", "CellStress", "ContactForce",
+           "Gravity", "Leapfrog", "EndDamper", "LocalDamping", "MeshMotion", "NeighbourSearch",
+           "PeriodicLeapfrog", "PointLoad",
            "PrescribedMotion", "PrescribedPath", "Ramp", "Recorder", "Servo", "WallMotion"]

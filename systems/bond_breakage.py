@@ -8,6 +8,7 @@ from viscobond.engine.pipeline import flag
 from viscobond.engine.system import System
 from viscobond.systems.kernels.bond_breakage import breakage
 from viscobond.systems.kernels.bond_force import apply_bond_loads
+from viscobond.systems.kernels.periodic import apply_periodic_bond_loads
 
 
 class BondBreakage(System):
@@ -39,7 +40,12 @@ class BondBreakage(System):
         self.consider_breakage = flag("BondBreakage.consider_breakage", consider_breakage)
         self._broke = np.zeros(0, dtype=np.bool_)
 
+    periodic = False  # (instances pickled before the option existed)
+
     def skip_reason(self, tables):
+        self.periodic = "cell" in tables
+        self.reads = type(self).reads + (("cell.matrix", "bonds.image") if self.periodic
+                                         else ())
         if not self.consider_breakage:
             return "consider_breakage=False"
         reason = super().skip_reason(tables)
@@ -56,6 +62,12 @@ class BondBreakage(System):
         if breakage(b.radius, b.sigma_max, b.tau_max, b.intact, b.broken_time, b.normal,
                     b.force_normal, b.force_tangential, b.moment_normal, b.moment_tangential,
                     view.time, self._broke):
+            if self.periodic:  # the lever r_c of a bond across the boundary
+                apply_periodic_bond_loads(p.position, view.cell.matrix[0], b.image, b.i, b.j,
+                                          b.intact, b.force_normal, b.force_tangential,
+                                          b.moment_normal, b.moment_tangential, p.force,
+                                          p.torque, -1.0, self._broke)
+                return
             apply_bond_loads(p.position, b.i, b.j, b.intact, b.force_normal,
                              b.force_tangential, b.moment_normal, b.moment_tangential, p.force,
                              p.torque, -1.0, self._broke)

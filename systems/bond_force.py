@@ -7,8 +7,11 @@ import numpy as np
 from viscobond.engine.system import System
 from viscobond.systems.bond_laws.base import BondLaw
 from viscobond.systems.kernels.bond_force import apply_bond_loads
+from viscobond.systems.kernels.periodic import apply_periodic_bond_loads
 
 _NONE = np.zeros(0, dtype=np.bool_)
+#: what the loads read in a periodic cell (components.cell.Cell)
+_CELL = ("cell.matrix", "bonds.image")
 
 
 class BondForce(System):
@@ -19,7 +22,8 @@ class BondForce(System):
     columns it reads and the state columns it writes; this system adds them
     to its contract. Particle i gets F_n + F_t and M_n + M_t + (r_c / 2) x F_t,
     particle j the opposite force and -(M_n + M_t) + (r_c / 2) x F_t, which
-    conserves linear and angular momentum exactly.
+    conserves linear and angular momentum exactly. In a periodic cell r_c is
+    x_j + H k - x_i, k = ``bonds.image``.
 
     >>> from viscobond.systems.bond_laws import Maxwell
     >>> BondForce(Maxwell(relaxation="exponential"))
@@ -44,7 +48,12 @@ class BondForce(System):
                                           "bonds.j", "bonds.intact")))
         self.writes = tuple(law.state)
 
+    periodic = False  # (instances pickled before the option existed)
+
     def skip_reason(self, tables):
+        self.periodic = "cell" in tables  # the lever r_c of a bond across the boundary
+        base = tuple(r for r in self.reads if r not in _CELL)
+        self.reads = base + (_CELL if self.periodic else ())
         reason = super().skip_reason(tables)
         if reason is None:
             tables["bonds"].extend(*self.law.columns)
@@ -57,6 +66,12 @@ class BondForce(System):
         if bad >= 0:
             raise view.non_finite("bonds", bad, f"particles {b.i[bad]}-{b.j[bad]}, "
                                   f"{self.law!r}")
+        if self.periodic:
+            apply_periodic_bond_loads(p.position, view.cell.matrix[0], b.image, b.i, b.j,
+                                      b.intact, b.force_normal, b.force_tangential,
+                                      b.moment_normal, b.moment_tangential, p.force, p.torque,
+                                      1.0, _NONE)
+            return
         apply_bond_loads(p.position, b.i, b.j, b.intact, b.force_normal, b.force_tangential,
                          b.moment_normal, b.moment_tangential, p.force, p.torque, 1.0, _NONE)
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from viscobond.engine.system import System
-from viscobond.systems.kernels.bond_kinematics import bond_kinematics
+from viscobond.systems.kernels.bond_kinematics import bond_kinematics, periodic_bond_kinematics
 
 
 class BondKinematics(System):
@@ -29,6 +29,10 @@ class BondKinematics(System):
     has the formulas.
 
     At step 0 no motion has happened yet: the increments are zero and T = I.
+
+    In a scene with a periodic cell (:class:`components.cell.Cell`) particle
+    j of a bond is taken at its image x_j + H k, moving at v_j + Hdot k
+    (k = ``bonds.image``); the fused BondStep does the same.
     """
 
     requires = ("particles", "bonds")
@@ -36,6 +40,14 @@ class BondKinematics(System):
              "particles.radius", "bonds.i", "bonds.j", "bonds.radius", "bonds.intact")
     writes = ("bonds.normal", "bonds.length", "bonds.frame_rotation", "bonds.increment_normal",
               "bonds.increment_tangential", "bonds.increment_twist", "bonds.increment_bend")
+
+    periodic = False  # (instances pickled before the option existed)
+
+    def skip_reason(self, tables):
+        self.periodic = "cell" in tables
+        self.reads = type(self).reads + (("cell.matrix", "cell.velocity", "bonds.image")
+                                         if self.periodic else ())
+        return super().skip_reason(tables)
 
     def fuse(self, following):
         from viscobond.systems.bond_force import BondForce
@@ -47,6 +59,14 @@ class BondKinematics(System):
 
     def run(self, view):
         p, b = view.particles, view.bonds
+        if self.periodic:
+            c = view.cell
+            periodic_bond_kinematics(
+                p.position, p.velocity, p.angular_velocity, p.radius, b.i, b.j, b.radius,
+                b.intact, c.matrix[0], c.velocity[0], b.image, b.normal, b.length,
+                b.frame_rotation, b.increment_normal, b.increment_tangential,
+                b.increment_twist, b.increment_bend, view.last_dt)
+            return
         bond_kinematics(p.position, p.velocity, p.angular_velocity, p.radius, b.i, b.j, b.radius,
                         b.intact, b.normal, b.length, b.frame_rotation, b.increment_normal,
                         b.increment_tangential, b.increment_twist, b.increment_bend,

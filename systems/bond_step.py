@@ -10,6 +10,8 @@ from viscobond.systems.bond_laws.base import coefficient_count
 from viscobond.systems.kernels.bond_kinematics import bond_lengths
 from viscobond.systems.kernels.bond_step import CHUNK, STRIDE, colour_blocks, law_pass, morton_codes
 
+#: (cell matrix, images) outside a periodic cell
+NO_IMAGE = (np.zeros((3, 3)), np.zeros((0, 3), dtype=np.int64))
 #: bonds per block of the parallel pass
 BLOCK = 256
 #: fewer bonds than this run serially in one block (no thread start-up)
@@ -126,7 +128,8 @@ class BondStep(System):
         material = {f"bonds.{c}" for c in kernel.material}
         varying = any(w in material for s in others for w in s.writes)
         count = coefficient_count(self.law)
-        self._pass = law_pass(kernel, len(self.law.kernel_options()), count)
+        self._periodic = "cell" in scene.tables
+        self._pass = law_pass(kernel, len(self.law.kernel_options()), count, self._periodic)
         uniform = not varying and all(_uniform(getattr(b, c)) for c in kernel.material)
         # the coefficients (one row for all when the material is uniform), the
         # span they were made for (NaN: none yet), whether another system
@@ -154,7 +157,8 @@ class BondStep(System):
         """Refresh ``bonds.length`` (a function of the positions) for whoever
         reads it after the run; the other work columns are not kept."""
         p, b = scene.tables["particles"], scene.tables["bonds"]
-        bond_lengths(p.position, p.radius, b.i, b.j, b.radius, b.intact, b.length)
+        cell = (scene.tables["cell"].matrix[0], b.image) if self._periodic else NO_IMAGE
+        bond_lengths(p.position, p.radius, b.i, b.j, b.radius, b.intact, b.length, *cell)
 
     def step_kernel(self, view):
         p, b = view.particles, view.bonds
@@ -174,8 +178,10 @@ class BondStep(System):
             *law.kernel_options(), coefficients, stride, at, varying,
             b.sigma_max if breakage else b.radius, b.tau_max if breakage else b.radius, b.intact,
             b.intact if breakage else broke, broke, b.broken_time if breakage else coefficients,
-            flat(b.normal), *(flat(getattr(b, c.split(".")[1])) for c in law.state), breakage,
-            visit, block, order, start, status, *self._scratch)
+            flat(b.normal), *(flat(getattr(b, c.split(".")[1])) for c in law.state),
+            *((flat(b.image), flat(view.cell.matrix[0]), flat(view.cell.velocity[0]))
+              if self._periodic else ()),
+            breakage, visit, block, order, start, status, *self._scratch)
 
     def kernel_failed(self, view, status):
         b = view.bonds

@@ -11,6 +11,8 @@ from viscobond.engine.pipeline import flag
 from viscobond.systems.kernels.contact_laws import particle_contacts, wall_contacts
 from viscobond.systems.kernels.mesh import mesh_contacts, mesh_motion
 
+_NO_IMAGE = np.zeros((0, 3), dtype=np.int64)
+_NO_CELL = np.zeros((3, 3))
 _MESH_READS = ("meshes.origin", "meshes.velocity", "meshes.angular_velocity", "triangles.mesh",
                "triangles.vertices", "triangles.vertex_id", "mesh_contacts.particle",
                "mesh_contacts.triangle")
@@ -26,6 +28,9 @@ class ContactForce(System):
     (:class:`components.meshes.Meshes`, :class:`~components.meshes.Triangles`)
     likewise, a sphere touching a mesh once per contact point whether on a
     face, an edge or a corner (:func:`systems.kernels.mesh.mesh_contacts`).
+    In a periodic cell a contact joins particle i to the image x_j + H k of
+    particle j (k = ``contacts.image``, from the NeighbourSearch), moving
+    at v_j + Hdot k.
     Loads go to the particles, the reactions to ``walls.force`` and
     ``meshes.force`` (and their moment about the mesh origin to
     ``meshes.torque``); each contact keeps its tangential spring.
@@ -38,6 +43,7 @@ class ContactForce(System):
     """
 
     requires = ("particles",)
+    periodic = False  # (instances pickled before the option existed)
     writes = ("contacts.spring", "contacts.overlap", "contacts.force")
     accumulates = ("particles.force", "particles.torque")
     _PARTICLES = ("particles.position", "particles.velocity", "particles.angular_velocity",
@@ -65,6 +71,9 @@ class ContactForce(System):
         self.writes = (*type(self).writes, *(("wall_contacts.spring", "wall_contacts.overlap",
                                               "wall_contacts.force") if walls else ()))
         self.accumulates = (*type(self).accumulates, *(("walls.force",) if walls else ()))
+        self.periodic = "cell" in tables
+        if self.periodic:
+            self.reads += ("contacts.image", "cell.matrix", "cell.velocity")
         if "triangles" in tables and len(tables["triangles"]):
             self.reads += _MESH_READS
             self.writes += _MESH_WRITES
@@ -74,8 +83,13 @@ class ContactForce(System):
     def run(self, view):
         p, c = view.particles, view.contacts
         args = self.law.arguments()
+        if self.periodic:
+            cell = (c.image, view.cell.matrix[0], view.cell.velocity[0])
+        else:
+            cell = (_NO_IMAGE, _NO_CELL, _NO_CELL)
         particle_contacts(p.position, p.velocity, p.angular_velocity, p.radius, p.mass, c.i, c.j,
-                          c.spring, c.overlap, c.force, p.force, p.torque, view.last_dt, *args)
+                          *cell, c.spring, c.overlap, c.force, p.force, p.torque, view.last_dt,
+                          *args)
         if "walls.point" in self.reads:
             w, wc = view.walls, view.wall_contacts
             wall_contacts(p.position, p.velocity, p.angular_velocity, p.radius, p.mass, w.point,

@@ -8,6 +8,8 @@ import numpy as np
 from viscobond.components.contacts import Contacts, MeshContacts, WallContacts
 from viscobond.engine.pipeline import flag, number
 from viscobond.engine.system import System
+from viscobond.systems.kernels.periodic import build_periodic_pairs
+from viscobond.systems.periodic import check_width
 from viscobond.systems.kernels.neighbour_search import (build_mesh_pairs, build_pairs,
                                                         build_wall_pairs, displacement_spread,
                                                         mesh_approach, same, unlisted,
@@ -83,6 +85,19 @@ class NeighbourSearch(System):
       gap shrinks by at most |d_p| plus the largest displacement of a point
       of the triangle, and a rigid motion moves none farther than a corner.
 
+    * In a periodic cell (:class:`components.cell.Cell`) the pairs are
+      those of the minimum image, each with its image shift k
+      (``contacts.image``: the contact joins x_i and x_j + H k;
+      :func:`systems.kernels.periodic.build_periodic_pairs`). The cell may
+      deform: with A = (H - H0) H0^-1 its affine change since the build and
+      u_p = x_p - x0_p - A x0_p the displacement of p apart from it, the
+      branch vector r = x_q + H k - x_p of any pair changed by
+      (u_q - u_p) + A r0, so a pair that was out of reach by the skin
+      (|r0| > R + skin, R = r_p + r_q <= 2 max r) still is while
+      2 max_p |u_p - c| + |A| (2 max r + skin) <= skin (|A| the Frobenius
+      norm, above the spectral one): the list is rebuilt past that. With
+      a fixed cell this is the test above.
+
     A change these do not cover (particles added or removed, radii changed,
     a bond intact again, bonds added or removed, a wall added or turned,
     triangles added or removed) rebuilds the lists it concerns.
@@ -111,6 +126,7 @@ class NeighbourSearch(System):
               "mesh_contacts.particle", "mesh_contacts.triangle")
     on_demand = True
     check = True  # (instances pickled before the option existed)
+    periodic = False
 
     def __init__(self, skin: float, include_bonded: bool = False, trigger=None,
                  check: bool = True):
@@ -130,8 +146,27 @@ class NeighbourSearch(System):
             reads += ["walls.point", "walls.normal"]
         if "triangles" in tables:
             reads += ["triangles.vertices"]
+        self.periodic = "cell" in tables
+        if self.periodic:
+            reads += ["cell.matrix", "cell.periodic"]
+            if "bonds.intact" in reads:
+                reads.append("bonds.image")
         self.reads = tuple(reads)
+        self.writes = type(self).writes + (("contacts.image",) if self.periodic else ())
         return super().skip_reason(tables)
+
+    def _cell_moved_apart(self, p, matrix, last) -> bool:
+        """The rebuild test of the pair list in a deforming periodic cell
+        (see the class docstring)."""
+        x0 = last["position"]
+        h0 = last.get("cell")
+        if h0 is None or h0.shape != (3, 3):
+            return True
+        a = (matrix - h0) @ np.linalg.inv(h0)
+        spread = displacement_spread(p.position - x0 @ a.T, x0) if a.any() else \
+            displacement_spread(p.position, x0)
+        return 2 * spread + np.linalg.norm(a) * (2 * float(p.radius.max()) + self.skin) \
+            > self.skin
 
     def __repr__(self):
         return (f"NeighbourSearch(skin={self.skin!r}, include_bonded={self.include_bonded}"
@@ -160,7 +195,9 @@ class NeighbourSearch(System):
                     pairs = True  # a bond intact again: its pair must go
                 else:
                     broken = np.flatnonzero(was & ~intact)
-            if not pairs:
+            if not pairs and self.periodic:
+                pairs = self._cell_moved_apart(p, view.cell.matrix[0], last)
+            elif not pairs:
                 pairs = displacement_spread(p.position, last["position"]) > 0.5 * self.skin
             if walls is not None:
                 point = last["walls"]
@@ -183,18 +220,32 @@ class NeighbourSearch(System):
             build["particles"] = n
         if broken is not None and not pairs:  # bonds broke: their pairs join the list
             i, j = bonds.i[broken], bonds.j[broken]
+            extra = {}
+            if self.periodic:  # the bond's image, from the lower index to the higher
+                image = bonds.image[broken] * np.where(i > j, -1, 1)[:, None]
             i, j = np.minimum(i, j), np.maximum(i, j)
             keep = unlisted(contacts.i, contacts.j, i, j)
+            if self.periodic:
+                extra["image"] = image[keep]
             if keep.any():
-                contacts.add(i=i[keep], j=j[keep])
+                contacts.add(i=i[keep], j=j[keep], **extra)
                 build["appended"] += int(np.count_nonzero(keep))
         if pairs:
             bonded = (_NO_INDEX, _NO_INDEX, _NO_FLAG) if bonds is None else (
                 bonds.i, bonds.j, intact)
-            new, source, build["capacity"] = build_pairs(
-                p.position, p.radius, self.skin, *bonded, contacts.i, contacts.j,
-                build["capacity"])
-            _carry(contacts, source, i=new[:, 0], j=new[:, 1])
+            if self.periodic:
+                cell = view.cell
+                check_width(cell, 2 * float(p.radius.max()) + self.skin, "NeighbourSearch")
+                new, image, source, build["capacity"] = build_periodic_pairs(
+                    p.position, p.radius, self.skin, cell.matrix[0], cell.periodic[0], *bonded,
+                    contacts.i, contacts.j, build["capacity"])
+                _carry(contacts, source, i=new[:, 0], j=new[:, 1], image=image)
+                build["cell"] = cell.matrix[0].copy()
+            else:
+                new, source, build["capacity"] = build_pairs(
+                    p.position, p.radius, self.skin, *bonded, contacts.i, contacts.j,
+                    build["capacity"])
+                _carry(contacts, source, i=new[:, 0], j=new[:, 1])
             build.update(position=p.position.copy(), radius=p.radius.copy(),
                          pair_count=build["pair_count"] + 1)
         build["intact"] = None if intact is None else intact.copy()

@@ -1,4 +1,5 @@
-"""Servo: stress-controlled loading by a plane wall or a triangle mesh."""
+"""Servo: stress-controlled loading by a plane wall, a triangle mesh or a
+periodic cell."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import numpy as np
 from viscobond.engine.pipeline import number
 from viscobond.engine.system import System
 
-_ENTITY = {"walls": "wall", "meshes": "mesh"}
+_ENTITY = {"walls": "wall", "meshes": "mesh", "cell": "cell"}
 
 
 class Ramp:
@@ -36,9 +37,9 @@ class Ramp:
 
 
 class Servo(System):
-    """Drives the velocity of plane walls (``wall=``) or meshes (``mesh=``)
-    so that the stress they feel follows ``target``: a proportional
-    velocity servo.
+    """Drives the velocity of plane walls (``wall=``) or meshes (``mesh=``),
+    or the strain rate of a periodic cell (``cell=``), so that the stress
+    they feel follows ``target``: a proportional velocity servo.
 
     The stress of a row is its compressive normal stress, the force of the
     particles on it (``walls.force``, ``meshes.force``) against the unit
@@ -81,6 +82,29 @@ class Servo(System):
     load) the proportional servo lags by e = v / gain: choose the gain so
     that v / (gain target) is below the tolerance.
 
+    The periodic cell (``cell=`` an axis, 0, 1, 2 or "x", "y", "z"): the
+    stress is the cell's Love-Weber mean stress component sigma_aa
+    (``cell.stress``, **tension positive**, written by
+    :class:`systems.periodic.CellStress`, which must run before the servo;
+    :func:`engine.default_pipeline` puts it there), and the servo sets the
+    cell's stretching rate along the axis, the other components of the
+    velocity gradient left as they are::
+
+        L_aa = clip(gain (target(t) - sigma_aa), -max_speed, max_speed)
+
+    (``gain`` [s-1 Pa-1], ``max_speed`` the limit of the strain rate
+    [1/s]; no ``area``). PeriodicLeapfrog carries the change of L into the
+    particles' velocities at once (the affine field), so a homogeneous
+    sample answers in the same step: with M = d sigma_aa / d eps_aa the
+    sample's instantaneous axial modulus at fixed lateral strain (a simple
+    cubic bonded lattice of spacing d along a bond axis: M = E A / (L_init d),
+    A the bond's section), e_{n+1} = (1 - q) e_n with q = dt gain M: stable
+    for 0 < q < 2, monotone for q <= 1, settling in -1 / ln|1 - q| steps.
+    Against a Maxwell sample creeping at the rate eps' = sigma / (M tau)
+    (tau = eta / E) the servo lags by e = eps' / gain, the relative error
+    e / sigma = 1 / (gain M tau) = dt / (q tau): keep tau / dt well above
+    1 / (q tol).
+
     Parameters
     ----------
     target : float, callable or Ramp
@@ -88,35 +112,66 @@ class Servo(System):
         :class:`Ramp`; a module-level function for the pipeline to pickle
         in checkpoints).
     area : float
-        [m^2], > 0.
+        [m^2], > 0 (walls and meshes; none for the cell).
     gain : float
-        [m s-1 Pa-1], > 0.
+        [m s-1 Pa-1] (the cell: [s-1 Pa-1]), > 0.
     max_speed : float
-        The velocity limit [m/s], > 0 (inf: none).
+        The velocity limit [m/s] (the cell: the strain-rate limit [1/s]),
+        > 0 (inf: none).
     wall, mesh : int or sequence of int
-        The rows driven (one of the two).
+        The rows driven (one of wall, mesh and cell).
+    cell : int or str
+        The axis of the periodic cell driven: 0, 1, 2 or "x", "y", "z".
     normal : 3-vector, optional
         The direction from the rows into the sample (default: each wall's
         normal; required for meshes).
 
     >>> Servo(1e5, area=1e-4, gain=1e-6, max_speed=0.1, wall=1)
     Servo(100000.0, area=0.0001, gain=1e-06, max_speed=0.1, wall=[1])
+    >>> Servo(1e5, gain=1e-3, max_speed=10.0, cell="z")
+    Servo(100000.0, gain=0.001, max_speed=10.0, cell='z')
     """
 
-    def __init__(self, target, area, gain, max_speed, wall=None, mesh=None, normal=None,
-                 trigger=None):
+    axis = None  # (instances pickled before the cell existed)
+
+    def __init__(self, target, area=None, gain=None, max_speed=None, wall=None, mesh=None,
+                 normal=None, trigger=None, cell=None):
         super().__init__(trigger)
         if callable(target):
             self.target = target
         else:
             self.target = _finite("Servo.target", target)
-        self.area = _positive("Servo.area", area)
+        if gain is None or max_speed is None:
+            raise TypeError("Servo: gain= and max_speed= are required")
         self.gain = _positive("Servo.gain", gain)
         self.max_speed = number("Servo.max_speed", max_speed)
         if not self.max_speed > 0 or math.isnan(self.max_speed):
             raise ValueError(f"Servo.max_speed: must be > 0 (inf allowed), got {max_speed!r}")
-        if (wall is None) == (mesh is None):
-            raise ValueError("Servo: give exactly one of wall= and mesh=")
+        if sum(x is not None for x in (wall, mesh, cell)) != 1:
+            raise ValueError("Servo: give exactly one of wall= and mesh= (or cell= for a "
+                             "periodic cell)")
+        if cell is not None:
+            if area is not None:
+                raise ValueError(f"Servo.area: the cell's stress needs no area, got {area!r}")
+            if normal is not None:
+                raise ValueError(f"Servo.normal: the cell is driven along its axis, got "
+                                 f"{normal!r}")
+            if cell in ("x", "y", "z"):
+                self.axis = "xyz".index(cell)
+            elif isinstance(cell, (int, np.integer)) and not isinstance(cell, bool) \
+                    and 0 <= cell <= 2:
+                self.axis = int(cell)
+            else:
+                raise ValueError(f"Servo.cell: expected an axis 0, 1, 2 or 'x', 'y', 'z', got "
+                                 f"{cell!r}")
+            self._cell_name = cell
+            self.table, self.area, self.normal = "cell", None, None
+            self.rows = np.zeros(1, dtype=np.int64)
+            self.requires = ("cell",)
+            self.reads = ("cell.stress", "cell.velocity_gradient")
+            self.writes = ("cell.velocity_gradient",)
+            return
+        self.area = _positive("Servo.area", area)
         self.table = "walls" if mesh is None else "meshes"
         where = "Servo.wall" if mesh is None else "Servo.mesh"
         rows = np.atleast_1d(np.asarray(wall if mesh is None else mesh))
@@ -167,7 +222,10 @@ class Servo(System):
 
     def stress(self, table) -> np.ndarray:
         """The compressive normal stress [Pa] of the driven rows of ``table``
-        (the walls or meshes table, or a view of it) from its ``force``."""
+        (the walls or meshes table, or a view of it) from its ``force``; for
+        the cell, its stress sigma_aa (tension positive), shape (1,)."""
+        if self.axis is not None:
+            return table.stress[:1, self.axis, self.axis].copy()
         normal = self._normals(table)
         return -np.einsum("ij,ij->i", table.force[self.rows], normal) / self.area
 
@@ -178,6 +236,12 @@ class Servo(System):
 
     def run(self, view):
         table = getattr(view, self.table)
+        if self.axis is not None:
+            a = self.axis
+            error = self.stress_target(view.time) - table.stress[0, a, a]
+            table.velocity_gradient[0, a, a] = min(max(self.gain * error, -self.max_speed),
+                                                   self.max_speed)
+            return
         normal = self._normals(table)
         error = self.stress_target(view.time) - self.stress(table)
         speed = np.clip(self.gain * error, -self.max_speed, self.max_speed)
@@ -186,6 +250,9 @@ class Servo(System):
         table.velocity[self.rows] = v + (speed - along)[:, None] * normal
 
     def __repr__(self):
+        if self.axis is not None:
+            return (f"Servo({self.target!r}, gain={self.gain!r}, max_speed={self.max_speed!r}, "
+                    f"cell={self._cell_name!r})")
         rows = self.rows.tolist()
         extra = "" if self.normal is None else f", normal={self.normal.tolist()}"
         return (f"Servo({self.target!r}, area={self.area!r}, gain={self.gain!r}, "

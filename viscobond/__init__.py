@@ -3,7 +3,8 @@ Maxwell viscoelastic solid bond.
 
 ``import viscobond as vb`` gives the public API in one namespace:
 
-- the tables: :class:`Particles`, :class:`Bonds`, :class:`Walls`, :class:`Contacts`;
+- the tables: :class:`Particles`, :class:`Bonds`, :class:`Walls`, :class:`Contacts`,
+  :class:`Cell` (a periodic cell);
 - the scene and its pipeline: :class:`Scene`, :func:`default_pipeline`,
   :class:`System`, the triggers (:func:`every`, :func:`every_time`, :func:`at_steps`,
   :func:`always`), :func:`critical_timestep`, :class:`Guard`;
@@ -27,15 +28,16 @@ beside a script neither shadows the package nor is shadowed by it.
 
 import importlib
 
-from viscobond.components import (Bonds, Contacts, MeshContacts, Meshes, Particles, Triangles,
+from viscobond.components import (Bonds, Cell, Contacts, MeshContacts, Meshes, Particles, Triangles,
                                   WallContacts, Walls)
 from viscobond.engine import (CheckpointError, Column, CriticalStep, Guard, NonFiniteError,
                               PipelineError, Plan, RunawayError, Scene, System, Table,
                               TableError, Trigger, always, at_steps, critical_timestep,
                               default_pipeline, every, every_time)
-from viscobond.systems import (BondBreakage, BondForce, BondKinematics, ContactForce, EndDamper,
-                               Gravity, Leapfrog, LocalDamping, MeshMotion, NeighbourSearch,
-                               PointLoad, PrescribedMotion, PrescribedPath, Ramp, Recorder, Servo,
+from viscobond.systems import (BondBreakage, BondForce, BondKinematics, CellStress,
+                               ContactForce, EndDamper, Gravity, Leapfrog, LocalDamping,
+                               MeshMotion, NeighbourSearch, PeriodicLeapfrog, PointLoad,
+                               PrescribedMotion, PrescribedPath, Ramp, Recorder, Servo,
                                WallMotion)
 from viscobond.systems.bond_laws import (BondKernel, BondLaw, Burgers, Elastic, KelvinVoigt,
                                          Maxwell)
@@ -58,10 +60,12 @@ _LAZY = {
 
 __all__ = [
     "BondBreakage", "BondForce", "BondKernel", "BondKinematics", "BondLaw", "Bonds", "Burgers",
-    "CheckpointError", "Column", "ContactForce", "ContactLaw", "Contacts", "CriticalStep",
+    "Cell", "CellStress", "CheckpointError", "Column", "ContactForce", "ContactLaw", "Contacts",
+    "CriticalStep",
     "Elastic", "EndDamper", "Gravity", "Guard", "HertzMindlin", "KelvinVoigt", "Leapfrog",
     "LinearSpringDashpot", "LocalDamping", "Maxwell", "MeshContacts", "MeshMotion", "Meshes",
-    "NeighbourSearch", "NonFiniteError", "Particles", "PipelineError", "Plan", "PointLoad",
+    "NeighbourSearch", "NonFiniteError", "Particles", "PeriodicLeapfrog", "PipelineError", "Plan",
+    "PointLoad",
     "PrescribedMotion", "PrescribedPath", "Ramp", "Recorder", "RunawayError", "Scene", "Servo",
     "System", "Table", "TableError", "Triangles", "Trigger", "WallContacts", "WallMotion",
     "Walls", "always",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
 from viscobond.systems.kernels.vector import (add, axpy, compose, dot, matrix, onto, put, regular,
                                               row, scale, sub, turn, vcross)
@@ -38,13 +39,31 @@ def bond_length(dist, r1, r2, rb):
     return dist - math.sqrt(r1 ** 2 - rb * rb) - math.sqrt(r2 ** 2 - rb * rb)
 
 
+@numba.njit(cache=True, inline="always")
+def image_of(point, k, matrix, image):
+    """``point`` (a tuple) plus H image[k] (matrix (3, 3) H, image (m, 3)
+    int64): the image of a particle (or of its velocity, with Hdot)."""
+    return (point[0] + (matrix[0, 0] * image[k, 0] + matrix[0, 1] * image[k, 1]
+                        + matrix[0, 2] * image[k, 2]),
+            point[1] + (matrix[1, 0] * image[k, 0] + matrix[1, 1] * image[k, 1]
+                        + matrix[1, 2] * image[k, 2]),
+            point[2] + (matrix[2, 0] * image[k, 0] + matrix[2, 1] * image[k, 1]
+                        + matrix[2, 2] * image[k, 2]))
+
+
 @numba.njit(cache=True, error_model="numpy")
-def bond_lengths(position, particle_radius, i, j, bond_radius, intact, length):
-    """bond_length of every intact bond from the positions, into length (nb,)."""
+def bond_lengths(position, particle_radius, i, j, bond_radius, intact, length, cell_matrix,
+                 image):
+    """bond_length of every intact bond from the positions, into length
+    (nb,); in a periodic cell particle j at its image x_j + H image[b]
+    (cell_matrix (3, 3) H, image (nb, 3) int64; (0, 3): no cell)."""
+    periodic = image.shape[0] > 0
     for b in range(i.shape[0]):
         if intact[b]:
             p, q = i[b], j[b]
-            rc = sub(row(position, q), row(position, p))
+            xq = image_of(row(position, q), b, cell_matrix, image) if periodic else \
+                row(position, q)
+            rc = sub(xq, row(position, p))
             length[b] = bond_length(math.sqrt(dot(rc, rc)), particle_radius[p],
                                     particle_radius[q], bond_radius[b])
 
@@ -126,20 +145,57 @@ def bond_kinematics(position, velocity, angular_velocity, particle_radius, i, j,
     that takes the previous normal onto n and equals the rigid rotation of
     the pair when the motion is rigid. Broken bonds are skipped.
     """
+    return periodic_bond_kinematics(
+        position, velocity, angular_velocity, particle_radius, i, j, bond_radius, intact,
+        np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((0, 3), dtype=np.int64), normal, length,
+        frame_rotation, increment_normal, increment_tangential, increment_twist,
+        increment_bend, dt)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def periodic_bond_kinematics(position, velocity, angular_velocity, particle_radius, i, j,
+                             bond_radius, intact, cell_matrix, cell_velocity, image, normal,
+                             length, frame_rotation, increment_normal, increment_tangential,
+                             increment_twist, increment_bend, dt):
+    """:func:`bond_kinematics` in a periodic cell: particle j of bond b is
+    taken at its image x_j + H image[b], moving at v_j + Hdot image[b].
+
+    cell_matrix (3, 3) [m] H; cell_velocity (3, 3) [m/s] Hdot, the rate of
+    H over the step (so that Hdot dt is the image's share of the motion);
+    image (nb, 3) int64, or (0, 3): no cell (:func:`bond_kinematics`, which
+    is this with an empty image); the other arrays as for
+    :func:`bond_kinematics`.
+    """
+    periodic = image.shape[0] > 0
     for b in range(i.shape[0]):
         if not intact[b]:
             continue
         p, q = i[b], j[b]
-        n, dist, dd_n, dd_t, dphi_n, dphi_t, w, quat, _ = motion(
-            row(position, p), row(position, q), row(velocity, p), row(velocity, q),
-            row(angular_velocity, p), row(angular_velocity, q), row(normal, b), dt)
-        length[b] = bond_length(dist, particle_radius[p], particle_radius[q], bond_radius[b])
-        put(normal, b, n)
-        put(increment_normal, b, dd_n)
-        put(increment_tangential, b, dd_t)
-        put(increment_twist, b, dphi_n)
-        put(increment_bend, b, dphi_t)
-        T = matrix(w, quat)
-        for r in range(3):
-            for c in range(3):
-                frame_rotation[b, r, c] = T[r][c]
+        if periodic:
+            xq = image_of(row(position, q), b, cell_matrix, image)
+            vq = image_of(row(velocity, q), b, cell_velocity, image)
+        else:
+            xq, vq = row(position, q), row(velocity, q)
+        _store(b, row(position, p), xq, row(velocity, p), vq, row(angular_velocity, p),
+               row(angular_velocity, q), particle_radius[p], particle_radius[q], bond_radius,
+               normal, length, frame_rotation, increment_normal, increment_tangential,
+               increment_twist, increment_bend, dt)
+
+
+@numba.njit(cache=True, inline="always")
+def _store(b, xp, xq, vp, vq, wp, wq, rp, rq, bond_radius, normal, length, frame_rotation,
+           increment_normal, increment_tangential, increment_twist, increment_bend, dt):
+    """Bond b's kinematics (:func:`motion`) from its particles' state
+    (tuples), into the work columns."""
+    n, dist, dd_n, dd_t, dphi_n, dphi_t, w, quat, _ = motion(xp, xq, vp, vq, wp, wq,
+                                                             row(normal, b), dt)
+    length[b] = bond_length(dist, rp, rq, bond_radius[b])
+    put(normal, b, n)
+    put(increment_normal, b, dd_n)
+    put(increment_tangential, b, dd_t)
+    put(increment_twist, b, dphi_n)
+    put(increment_bend, b, dphi_t)
+    T = matrix(w, quat)
+    for r in range(3):
+        for c in range(3):
+            frame_rotation[b, r, c] = T[r][c]

@@ -187,7 +187,7 @@ def _finite_all(names):
     return " & ".join(f"finite({', '.join(g + [g[-1]] * (4 - len(g)))})" for g in groups)
 
 
-def pass_source(kernel, n_options, n_coefficients) -> str:
+def pass_source(kernel, n_options, n_coefficients, periodic=False) -> str:
     """The generated module of ``kernel``'s fused pass (see :func:`law_pass`)."""
     L = Layout(len(kernel.along), n_coefficients)
     ns, nc = len(kernel.along), n_coefficients
@@ -230,7 +230,13 @@ def pass_source(kernel, n_options, n_coefficients) -> str:
     # the argument lists: the particles' columns, the bonds', the schedule's
     columns = ["position", "velocity", "angular_velocity", "force", "torque", "i", "j",
                "radius", "coefficients", "stride", "sigma_max", "tau_max", "intact", "broke",
-               "normal", *st]
+               "normal", *st, *(("image", "cell_matrix", "cell_velocity") if periodic else ())]
+
+    def shift(matrix):  # + H image[b] (Hdot image[b]): periodic_bond_kinematics' sums
+        if not periodic:
+            return ""
+        return (" + (" + " + ".join(f"{matrix}[u3 + np.uint64({c})] * image[r + np.uint64({c})]"
+                                    for c in range(3)) + ")")
     schedule = ["visit", "block", "order", "colour_start", "status", "scratch", "ids"]
     block_args = ", ".join(["lo", "hi", "visit", *columns, "dt", "breakage", "s", "ids"])
     gather = [f"                s[({L.state[q]} + d) * STRIDE + k] = {st[q]}[r + u]"
@@ -255,10 +261,12 @@ def pass_source(kernel, n_options, n_coefficients) -> str:
         "            p, q, r = row3(i[b]), row3(j[b]), row3(b)",
         "            for d in range(3):",
         "                u = np.uint64(d)",
-        *[f"                s[({r} + d) * STRIDE + k] = {a}[{x} + u]" for r, a, x in (
-            (XP, "position", "p"), (XQ, "position", "q"), (VP, "velocity", "p"),
-            (VQ, "velocity", "q"), (WP, "angular_velocity", "p"),
-            (WQ, "angular_velocity", "q"), (NPREV, "normal", "r"))],
+        *(["                u3 = np.uint64(3) * u"] if periodic else []),
+        *[f"                s[({r} + d) * STRIDE + k] = {a}[{x} + u]{extra}" for r, a, x, extra in (
+            (XP, "position", "p", ""), (XQ, "position", "q", shift("cell_matrix")),
+            (VP, "velocity", "p", ""), (VQ, "velocity", "q", shift("cell_velocity")),
+            (WP, "angular_velocity", "p", ""), (WQ, "angular_velocity", "q", ""),
+            (NPREV, "normal", "r", ""))],
         *gather,
         f"            for c in range({nc}):",
         f"                s[({L.coefficients} + c) * STRIDE + k] = coefficients[",
@@ -372,7 +380,7 @@ def pass_source(kernel, n_options, n_coefficients) -> str:
 _PASSES: dict = {}
 
 
-def law_pass(kernel, n_options, n_coefficients):
+def law_pass(kernel, n_options, n_coefficients, periodic=False):
     """The generated module of the fused pass of ``kernel`` (a
     :class:`systems.bond_laws.BondKernel`) with ``n_options`` law options and
     ``n_coefficients`` coefficients per bond (cached across processes,
@@ -418,9 +426,16 @@ def law_pass(kernel, n_options, n_coefficients):
     out)``: the coefficients of the first len(out) / n_coefficients bonds.
     A state vector whose ``along`` is None is written only: not gathered,
     and apply receives zeros for it.
+
+    ``periodic``: the pass in a periodic cell, three more arguments after
+    the state (law_pass's and law_step's, and law_block's): ``image`` (3 nb,)
+    int64, bond b's image k of particle j, and ``cell_matrix``,
+    ``cell_velocity`` (9,), H and Hdot row by row: particle j is gathered at
+    x_j + H k moving at v_j + Hdot k (the sums of
+    bond_kinematics.periodic_bond_kinematics: the same bits).
     """
-    key = (kernel, n_options, n_coefficients)
+    key = (kernel, n_options, n_coefficients, periodic)
     if key not in _PASSES:
-        text = pass_source(kernel, n_options, n_coefficients)
+        text = pass_source(kernel, n_options, n_coefficients, periodic)
         _PASSES[key] = generated(text, [kernel.coefficients, kernel.apply], "bondpass")
     return _PASSES[key]

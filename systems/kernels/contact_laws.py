@@ -152,14 +152,19 @@ def contact_pair(n, overlap, v_rel, w_i, w_j, lever_i, lever_j, m_eff, r_eff, sp
 
 
 @numba.njit(cache=True)
-def particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, spring,
-                      overlap, pair_force, force, torque, dt, kind, k_n, k_t, damping,
-                      friction, rolling):
+def particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, image, matrix,
+                      cell_velocity, spring, overlap, pair_force, force, torque, dt, kind, k_n,
+                      k_t, damping, friction, rolling):
     """All particle-particle contacts of the list; loads added to the particles.
 
     position, velocity, angular_velocity : (n, 3) float64 [m, m/s, rad/s]
     radius, mass : (n,) float64 [m, kg]
-    i, j : (nc,) int64 pairs; spring : (nc, 3) [N] history, updated
+    i, j : (nc,) int64 pairs
+    image : (nc, 3) int64, or (0, 3) outside a periodic cell: particle j is
+        taken at its image x_j + H image, moving at v_j + Hdot image
+        (matrix (3, 3) [m] H and cell_velocity (3, 3) [m/s] Hdot of the
+        cell; unused for (0, 3))
+    spring : (nc, 3) [N] history, updated
     overlap : (nc,) [m], out; pair_force : (nc, 3) [N], out: force on i
     force, torque : (n, 3) [N, N m], += ; dt : motion span [s]
     kind, k_n, k_t, damping, friction, rolling : the law (see contact_pair)
@@ -171,11 +176,20 @@ def particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, 
     t_i = np.empty(3)
     t_j = np.empty(3)
     scratch = np.empty((4, 3))
+    vq = np.empty(3)
+    periodic = image.shape[0] > 0
     for c in range(i.shape[0]):
         p, q = i[c], j[c]
         d2 = 0.0
         for d in range(3):
-            n[d] = position[q, d] - position[p, d]
+            vq[d] = velocity[q, d]
+            if periodic:
+                n[d] = position[q, d] + (matrix[d, 0] * image[c, 0] + matrix[d, 1] * image[c, 1]
+                                         + matrix[d, 2] * image[c, 2]) - position[p, d]
+                vq[d] += (cell_velocity[d, 0] * image[c, 0] + cell_velocity[d, 1] * image[c, 1]
+                          + cell_velocity[d, 2] * image[c, 2])
+            else:
+                n[d] = position[q, d] - position[p, d]
             d2 += n[d] * n[d]
         dist = math.sqrt(d2)
         delta = radius[p] + radius[q] - dist
@@ -187,7 +201,7 @@ def particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, 
         for d in range(3):
             n[d] /= dist
         lp, lq = radius[p] - 0.5 * delta, radius[q] - 0.5 * delta
-        _contact_velocity(velocity[q], angular_velocity[q], -lq, velocity[p],
+        _contact_velocity(vq, angular_velocity[q], -lq, velocity[p],
                           angular_velocity[p], lp, n, v_rel)
         contact_pair(n, delta, v_rel, angular_velocity[p], angular_velocity[q], lp, lq,
                      mass[p] * mass[q] / (mass[p] + mass[q]),

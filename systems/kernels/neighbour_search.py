@@ -205,6 +205,26 @@ def _match(new, old_first, old_second):
 
 
 @numba.njit(cache=True)
+def bonded_partners(n, bond_i, bond_j, intact):
+    """The intact bonds as lists of the higher particle index per lower one
+    (CSR): particle p's partners are partner[head[p]:head[p + 1]]."""
+    head = np.zeros(n + 1, dtype=np.int64)
+    for b in range(bond_i.shape[0]):
+        if intact[b]:
+            head[min(bond_i[b], bond_j[b]) + 1] += 1
+    for p in range(n):
+        head[p + 1] += head[p]
+    partner = np.empty(head[n], dtype=np.int64)
+    fill = head[:-1].copy()
+    for b in range(bond_i.shape[0]):
+        if intact[b]:
+            lo = min(bond_i[b], bond_j[b])
+            partner[fill[lo]] = max(bond_i[b], bond_j[b])
+            fill[lo] += 1
+    return head, partner
+
+
+@numba.njit(cache=True)
 def build_pairs(position, radius, skin, bond_i, bond_j, intact, old_i, old_j, capacity):
     """The Verlet list of particle pairs in one pass: every pair p < q with
     surface gap |x_q - x_p| - r_p - r_q <= skin [m] that no intact bond joins,
@@ -225,20 +245,7 @@ def build_pairs(position, radius, skin, bond_i, bond_j, intact, old_i, old_j, ca
     count = 0
     if n >= 2:
         order, start, cell_of, dims, origin, cell = _counting_grid(position, radius, skin)
-        # intact bonds as lists of the higher index per lower index (CSR)
-        head = np.zeros(n + 1, dtype=np.int64)
-        for b in range(bond_i.shape[0]):
-            if intact[b]:
-                head[min(bond_i[b], bond_j[b]) + 1] += 1
-        for p in range(n):
-            head[p + 1] += head[p]
-        partner = np.empty(head[n], dtype=np.int64)
-        fill = head[:-1].copy()
-        for b in range(bond_i.shape[0]):
-            if intact[b]:
-                lo = min(bond_i[b], bond_j[b])
-                partner[fill[lo]] = max(bond_i[b], bond_j[b])
-                fill[lo] += 1
+        head, partner = bonded_partners(n, bond_i, bond_j, intact)
         mark = np.full(n, -1, dtype=np.int64)  # mark[q] == p: p and q are bonded
         for p in range(n):
             for s in range(head[p], head[p + 1]):

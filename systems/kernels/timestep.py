@@ -9,8 +9,26 @@ import numba
 import numpy as np
 
 
+@numba.njit(cache=True, inline="always")
+def branch(position, image, cell, a, c, row):
+    """The branch vector (tuple) x_c - x_a of the bond ``row`` from particle
+    a to particle c or, in a periodic cell (``image`` (nb, 3) int64, H =
+    ``cell`` (3, 3)), to c's image: x_c + H image[row] - x_a (the sums of
+    bond_kinematics.periodic_bond_kinematics); ``image`` (0, 3): no cell."""
+    if image.shape[0] == 0:
+        return (position[c, 0] - position[a, 0], position[c, 1] - position[a, 1],
+                position[c, 2] - position[a, 2])
+    k0, k1, k2 = image[row, 0], image[row, 1], image[row, 2]
+    return (position[c, 0] + (cell[0, 0] * k0 + cell[0, 1] * k1 + cell[0, 2] * k2)
+            - position[a, 0],
+            position[c, 1] + (cell[1, 0] * k0 + cell[1, 1] * k1 + cell[1, 2] * k2)
+            - position[a, 1],
+            position[c, 2] + (cell[2, 0] * k0 + cell[2, 1] * k1 + cell[2, 2] * k2)
+            - position[a, 2])
+
+
 @numba.njit(cache=True)
-def pair_modes(position, i, j, k_a, k_s, k_b, k_tor, st, sr):
+def pair_modes(position, image, cell, i, j, k_a, k_s, k_b, k_tor, st, sr):
     """lambda_max of each bond's mass-normalised 12 x 12 block A_b and
     whether its top mode is mostly rotation, in closed form.
 
@@ -25,7 +43,8 @@ def pair_modes(position, i, j, k_a, k_s, k_b, k_tor, st, sr):
     (shear coupled to bending). A mode w of M is the mode
     v = (D S)^T C^1/2 w of A_b; ``rotational`` is its rotation share > 1/2.
 
-    position (n, 3) float64 [m]; i, j (nb,) int64; k_a, k_s [N/m], k_b,
+    position (n, 3) float64 [m]; image, cell: :func:`branch` (image (nb,
+    3) or (0, 3)); i, j (nb,) int64; k_a, k_s [N/m], k_b,
     k_tor [N m] (nb,) float64; st, sr (n,) float64 [kg^-1/2, (kg m^2)^-1/2].
     Returns (w2 (nb,) float64 [rad^2/s^2], rotational (nb,) bool).
     """
@@ -34,9 +53,8 @@ def pair_modes(position, i, j, k_a, k_s, k_b, k_tor, st, sr):
     rotational = np.zeros(nb, dtype=np.bool_)
     for b in range(nb):
         a, c = i[b], j[b]
-        l2 = 0.0
-        for d in range(3):
-            l2 += (position[c, d] - position[a, d]) ** 2
+        r = branch(position, image, cell, a, c, b)
+        l2 = r[0] ** 2 + r[1] ** 2 + r[2] ** 2
         sti, stj, sri, srj = st[a] ** 2, st[c] ** 2, sr[a] ** 2, sr[c] ** 2
         St, Sr, delta = sti + stj, sri + srj, sri - srj
         axial, torsion = k_a[b] * St, k_tor[b] * Sr
@@ -114,7 +132,7 @@ def adjacency(i, j, rows, n, entries):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _end(code, position, i, j, rows, radius, length, a_coef, g_coef, mode, st, sr, w):
+def _end(code, position, image, cell, i, j, rows, radius, length, a_coef, g_coef, mode, st, sr, w):
     """One bond end's diagonal block of the bound, D = P + t |Q|_L (end i,
     t = w_j / w_i clipped to [1e-8, 1e8]) or R + |Q|_R / t (end j), in
     closed form (engine.timestep's module docstring: the bond frame splits
@@ -125,9 +143,7 @@ def _end(code, position, i, j, rows, radius, length, a_coef, g_coef, mode, st, s
     k = code >> 1
     row = rows[k]
     a, c = i[row], j[row]
-    r0 = position[c, 0] - position[a, 0]
-    r1 = position[c, 1] - position[a, 1]
-    r2 = position[c, 2] - position[a, 2]
+    r0, r1, r2 = branch(position, image, cell, a, c, row)
     l = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
     inverse = 1.0 / l
     n = (r0 * inverse, r1 * inverse, r2 * inverse)
@@ -172,14 +188,14 @@ def _end(code, position, i, j, rows, radius, length, a_coef, g_coef, mode, st, s
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _particle_block(p, offsets, entries, position, i, j, rows, radius, length, a_coef, g_coef,
-                    mode, st, sr, w, M):
+def _particle_block(p, offsets, entries, position, image, cell, i, j, rows, radius, length,
+                    a_coef, g_coef, mode, st, sr, w, M):
     """M (6, 6) <- particle p's sum of its bond ends' blocks (:func:`_end`)."""
     x00 = x01 = x02 = x11 = x12 = x22 = 0.0  # the xx block
     t00 = t01 = t02 = t11 = t12 = t22 = 0.0  # the theta theta block
     v0 = v1 = v2 = 0.0  # the x theta block is -[v]x
     for e in range(offsets[p], offsets[p + 1]):
-        n, axial, torsion, xx, xt, tt = _end(entries[e], position, i, j, rows, radius,
+        n, axial, torsion, xx, xt, tt = _end(entries[e], position, image, cell, i, j, rows, radius,
                                              length, a_coef, g_coef, mode, st, sr, w)
         n0, n1, n2 = n
         da, dt = axial - xx, torsion - tt
@@ -480,15 +496,16 @@ def top_eigenvalue(M, v, L, work):
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
-def block_sweep(offsets, entries, position, i, j, rows, radius, length, a_coef, g_coef, mode,
-                st, sr, w, v, lam, w_new):
+def block_sweep(offsets, entries, position, image, cell, i, j, rows, radius, length, a_coef,
+                g_coef, mode, st, sr, w, v, lam, w_new):
     """One pass of engine.timestep's block bound: per particle p, lam[p] =
     lambda_max(M_p) of the sum of its bond ends' blocks at the weights w
     (:func:`_end`, :func:`top_eigenvalue`), and w_new[p] = w[p] lam[p].
     Particle by particle (parallel, each independent of the thread count),
     nothing held per bond.
 
-    offsets, entries: :func:`adjacency`; position (n, 3) [m]; i, j
+    offsets, entries: :func:`adjacency`; position (n, 3) [m]; image
+    (nb_table, 3) int64 or (0, 3), cell (3, 3): :func:`branch`; i, j
     (nb_table,) int64; rows (nb,) int64 the live bonds' table rows; radius,
     length (nb_table,) [m]; a_coef, g_coef (nb,) float64: E, G [Pa]
     (mode 0) or the dashpot coefficients of the axial and shear directions
@@ -501,7 +518,7 @@ def block_sweep(offsets, entries, position, i, j, rows, radius, length, a_coef, 
     for task in numba.prange(tasks):
         M, L, work = np.empty((6, 6)), np.empty((6, 6)), np.empty((12, 6))
         for p in range(task * TASK, min(n, (task + 1) * TASK)):
-            _particle_block(p, offsets, entries, position, i, j, rows, radius, length,
+            _particle_block(p, offsets, entries, position, image, cell, i, j, rows, radius, length,
                             a_coef, g_coef, mode, st, sr, w, M)
             lam[p], how = top_eigenvalue(M, v[p], L, work)
             fallbacks[task] += how == 1
@@ -510,25 +527,25 @@ def block_sweep(offsets, entries, position, i, j, rows, radius, length, a_coef, 
 
 
 @numba.njit(cache=True, error_model="numpy")
-def particle_block(p, offsets, entries, position, i, j, rows, radius, length, a_coef, g_coef,
-                   mode, st, sr, w):
+def particle_block(p, offsets, entries, position, image, cell, i, j, rows, radius, length,
+                   a_coef, g_coef, mode, st, sr, w):
     """Particle p's M_p (6, 6) at the weights w (arguments as :func:`block_sweep`)."""
     M = np.empty((6, 6))
-    _particle_block(p, offsets, entries, position, i, j, rows, radius, length, a_coef,
+    _particle_block(p, offsets, entries, position, image, cell, i, j, rows, radius, length, a_coef,
                     g_coef, mode, st, sr, w, M)
     return M
 
 
 @numba.njit(cache=True, error_model="numpy")
-def largest_share(p, vec, offsets, entries, position, i, j, rows, radius, length, a_coef,
-                  g_coef, mode, st, sr, w):
+def largest_share(p, vec, offsets, entries, position, image, cell, i, j, rows, radius,
+                  length, a_coef, g_coef, mode, st, sr, w):
     """The live bond whose end block D adds most to vec^T M_p vec (vec (6,)
     unit; the first in bond order among equals), arguments as
     :func:`block_sweep`."""
     best, bond = -np.inf, -1
     x, y = vec[:3], vec[3:]
     for e in range(offsets[p], offsets[p + 1]):
-        n, axial, torsion, xx, xt, tt = _end(entries[e], position, i, j, rows, radius,
+        n, axial, torsion, xx, xt, tt = _end(entries[e], position, image, cell, i, j, rows, radius,
                                              length, a_coef, g_coef, mode, st, sr, w)
         nx = n[0] * x[0] + n[1] * x[1] + n[2] * x[2]
         ny = n[0] * y[0] + n[1] * y[1] + n[2] * y[2]

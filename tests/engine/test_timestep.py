@@ -337,8 +337,8 @@ def test_closed_form_pair_modes_equal_the_12_by_12_eigenproblem(make):
         w2_ref, modes = np.linalg.eigh(ns.blocks)
         st = np.where(p.fixed_translation, 0.0, 1 / np.sqrt(p.mass))
         sr = np.where(p.fixed_rotation, 0.0, 1 / np.sqrt(p.inertia))
-        w2, rotational = pair_modes(p.position, ns.i, ns.j, ns.k_a, ns.k_s, ns.k_b, ns.k_tor,
-                                    st, sr)
+        w2, rotational = pair_modes(p.position, ns.image, ns.cell, ns.i, ns.j, ns.k_a, ns.k_s,
+                                    ns.k_b, ns.k_tor, st, sr)
         assert np.abs(w2 - w2_ref[:, -1]).max() <= 1e-13 * w2_ref[:, -1].max()
         separated = w2_ref[:, -1] - w2_ref[:, -3] > 1e-6 * w2_ref[:, -1]
         want = np.sum(modes[:, [3, 4, 5, 9, 10, 11], -1] ** 2, axis=1) > 0.5
@@ -535,3 +535,33 @@ def test_streamed_bound_on_a_near_symmetric_lattice():
     scene = scene_of(p, b, Maxwell("exponential"))
     bound = dense_estimate(scene)[0]
     assert critical_timestep(scene).w_max_bound ** 2 == pytest.approx(bound, rel=1e-13)
+
+
+def test_a_periodic_lattice_is_estimated_with_its_bonds_images():
+    """A bond across the boundary of a periodic cell enters the estimate
+    with its image's branch vector x_j + H k - x_i: the lattice with five
+    of its spheres moved by a cell length (its bonds' images made again) has
+    the same bonds, and the same estimate and refusal bound to round-off;
+    without the images the bonds of the moved spheres would be about a cell
+    length long."""
+    import viscobond as vb
+    from viscobond.engine.timestep import unstable_step
+    from viscobond.studies.packings import periodic_cubic
+
+    def estimate(move):
+        x, r, cell = periodic_cubic(1e-3, 2e-3, (4, 3, 3))
+        length = cell.matrix[0, 0, 0]
+        x[:5, 0] += length if move else 0.0
+        p = vb.Particles()
+        p.add(position=x, radius=r, density=2500.0)
+        b = vb.Bonds.from_gap(p, 1e-7, cell=cell, radius_ratio=0.5, young=1e8, poisson=0.3)
+        scene = vb.Scene(p, b, cell=cell)
+        scene.pipeline = vb.default_pipeline(scene, law=Maxwell("exponential"))
+        crossing = {(int(i), int(j)) for i, j, k in zip(b.i, b.j, b.image) if k.any()}
+        return crossing, float(critical_timestep(scene)), unstable_step(scene)[0]
+
+    (crossing, dt, bound), (crossing_moved, dt_moved, bound_moved) = estimate(False), estimate(True)
+    assert crossing and crossing_moved and crossing != crossing_moved
+    assert dt == pytest.approx(dt_moved, rel=1e-12)
+    assert bound == pytest.approx(bound_moved, rel=1e-12)
+    assert dt <= bound

@@ -235,3 +235,42 @@ def test_a_scrambled_bond_table_is_visited_in_z_order_with_the_same_physics(monk
         np.testing.assert_array_equal(results[0][c], results[1][c], err_msg=c)
         if c != "intact":
             assert np.abs(results[0][c] - want[c]).max() <= 1e-12 * np.abs(want[c]).max(), c
+
+
+def test_fused_pass_in_a_deforming_periodic_cell_is_the_unfused_pipeline_bit_for_bit():
+    """A jittered block filling a cell periodic along x and y (bonded across
+    both boundaries) stretched along x and sheared: the fused pass gathers
+    each bond's particle j at its image x_j + H k moving at v_j + Hdot k,
+    the same bits as the unfused periodic kinematics, and refreshes the
+    lengths from the final positions with the images."""
+    import viscobond as vb
+    from viscobond.studies.packings import periodic_cubic
+
+    def scene(fuse):
+        x, r, cell = periodic_cubic(1e-3, 2e-3, (4, 4, 3), periodic=(True, True, False))
+        cell.velocity_gradient = [[[30.0, 10.0, 0.0], [0.0, -5.0, 0.0], [0.0, 0.0, 0.0]]]
+        rng = np.random.default_rng(4)
+        p = Particles()
+        p.add(position=x + rng.uniform(-2e-5, 2e-5, x.shape), radius=r, density=2500.0,
+              velocity=rng.normal(0, 0.05, x.shape), angular_velocity=rng.normal(0, 50, x.shape))
+        b = Bonds.from_gap(p, 1e-4, cell=cell, radius_ratio=0.5, young=1e8, poisson=0.3,
+                           viscosity=1e8 * 2e-6)
+        s = vb.Scene(p, b, cell=cell)
+        extra = [] if fuse else [Recorder(every(10**9), "increment_normal")]  # blocks fusion
+        s.pipeline = default_pipeline(s, law=Maxwell("exponential"), recorders=extra)
+        assert any(isinstance(a, BondStep) for a in s.plan(show=False).active) == fuse
+        return s
+
+    got, want = scene(True), scene(False)
+    assert np.abs(got.bonds.image).sum() > 0  # bonds across the boundary
+    for s in (got, want):
+        s.run(steps=300, dt=2e-7, progress=False)
+    for c in COLUMNS:
+        table = got.particles if hasattr(got.particles, c) else got.bonds
+        other = want.particles if table is got.particles else want.bonds
+        np.testing.assert_array_equal(getattr(table, c), getattr(other, c), err_msg=c)
+    assert np.abs(want.bonds.force_normal).max() > 0
+    p, b = got.particles, got.bonds
+    rc = p.position[b.j] + b.image @ got.cell.matrix[0].T - p.position[b.i]
+    want_length = np.linalg.norm(rc, axis=1) - 2 * np.sqrt(p.radius[b.i] ** 2 - b.radius**2)
+    np.testing.assert_allclose(b.length, want_length, rtol=0, atol=1e-18)
