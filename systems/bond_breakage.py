@@ -8,7 +8,7 @@ from viscobond.engine.pipeline import flag
 from viscobond.engine.system import System
 from viscobond.systems.kernels.bond_breakage import breakage
 from viscobond.systems.kernels.bond_force import apply_bond_loads
-from viscobond.systems.kernels.periodic import apply_periodic_bond_loads
+from viscobond.systems.kernels.bond_kinematics import NO_CELL
 
 
 class BondBreakage(System):
@@ -62,15 +62,11 @@ class BondBreakage(System):
         if breakage(b.radius, b.sigma_max, b.tau_max, b.intact, b.broken_time, b.normal,
                     b.force_normal, b.force_tangential, b.moment_normal, b.moment_tangential,
                     view.time, self._broke):
-            if self.periodic:  # the lever r_c of a bond across the boundary
-                apply_periodic_bond_loads(p.position, view.cell.matrix[0], b.image, b.i, b.j,
-                                          b.intact, b.force_normal, b.force_tangential,
-                                          b.moment_normal, b.moment_tangential, p.force,
-                                          p.torque, -1.0, self._broke)
-                return
+            # in a periodic cell the lever r_c of a bond across the boundary has its image
+            cell = (view.cell.matrix[0], b.image) if self.periodic else NO_CELL
             apply_bond_loads(p.position, b.i, b.j, b.intact, b.force_normal,
                              b.force_tangential, b.moment_normal, b.moment_tangential, p.force,
-                             p.torque, -1.0, self._broke)
+                             p.torque, -1.0, self._broke, *cell)
 
     def __repr__(self):
         return f"BondBreakage(consider_breakage={self.consider_breakage})"

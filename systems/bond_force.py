@@ -7,7 +7,7 @@ import numpy as np
 from viscobond.engine.system import System
 from viscobond.systems.bond_laws.base import BondLaw
 from viscobond.systems.kernels.bond_force import apply_bond_loads
-from viscobond.systems.kernels.periodic import apply_periodic_bond_loads
+from viscobond.systems.kernels.bond_kinematics import NO_CELL
 
 _NONE = np.zeros(0, dtype=np.bool_)
 #: what the loads read in a periodic cell (components.cell.Cell)
@@ -66,14 +66,10 @@ class BondForce(System):
         if bad >= 0:
             raise view.non_finite("bonds", bad, f"particles {b.i[bad]}-{b.j[bad]}, "
                                   f"{self.law!r}")
-        if self.periodic:
-            apply_periodic_bond_loads(p.position, view.cell.matrix[0], b.image, b.i, b.j,
-                                      b.intact, b.force_normal, b.force_tangential,
-                                      b.moment_normal, b.moment_tangential, p.force, p.torque,
-                                      1.0, _NONE)
-            return
+        cell = (view.cell.matrix[0], b.image) if self.periodic else NO_CELL
         apply_bond_loads(p.position, b.i, b.j, b.intact, b.force_normal, b.force_tangential,
-                         b.moment_normal, b.moment_tangential, p.force, p.torque, 1.0, _NONE)
+                         b.moment_normal, b.moment_tangential, p.force, p.torque, 1.0, _NONE,
+                         *cell)
 
     def __repr__(self):
         return f"BondForce({self.law!r})"

@@ -7,11 +7,9 @@ import numpy as np
 
 from viscobond.engine.system import System
 from viscobond.systems.bond_laws.base import coefficient_count
-from viscobond.systems.kernels.bond_kinematics import bond_lengths
+from viscobond.systems.kernels.bond_kinematics import NO_CELL, bond_lengths
 from viscobond.systems.kernels.bond_step import CHUNK, STRIDE, colour_blocks, law_pass, morton_codes
 
-#: (cell matrix, images) outside a periodic cell
-NO_IMAGE = (np.zeros((3, 3)), np.zeros((0, 3), dtype=np.int64))
 #: bonds per block of the parallel pass
 BLOCK = 256
 #: fewer bonds than this run serially in one block (no thread start-up)
@@ -157,7 +155,7 @@ class BondStep(System):
         """Refresh ``bonds.length`` (a function of the positions) for whoever
         reads it after the run; the other work columns are not kept."""
         p, b = scene.tables["particles"], scene.tables["bonds"]
-        cell = (scene.tables["cell"].matrix[0], b.image) if self._periodic else NO_IMAGE
+        cell = (scene.tables["cell"].matrix[0], b.image) if self._periodic else NO_CELL
         bond_lengths(p.position, p.radius, b.i, b.j, b.radius, b.intact, b.length, *cell)
 
     def step_kernel(self, view):

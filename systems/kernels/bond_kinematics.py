@@ -11,6 +11,9 @@ from viscobond.systems.kernels.vector import (add, axpy, compose, dot, matrix, o
                                               row, scale, sub, turn, vcross)
 
 
+#: (cell matrix, images) of a scene without a periodic cell: the kernels that
+#: take them then read no image
+NO_CELL = (np.zeros((3, 3)), np.zeros((0, 3), dtype=np.int64))
 #: below this (a / 2)^2, tan(a / 2) / (a / 2) is its Taylor series
 SERIES_LIMIT = 1e-4
 

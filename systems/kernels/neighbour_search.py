@@ -143,14 +143,24 @@ def _counting_grid(position, radius, skin):
     for d in range(3):
         dims[d] = int((top[d] - origin[d]) / cell) + 1
     cell_of = np.empty((3, n), dtype=np.int64)
-    ncell = dims[0] * dims[1] * dims[2]
-    start = np.zeros(ncell + 1, dtype=np.int64)
     for p in range(n):
         for d in range(3):
             cell_of[d, p] = min(int((position[p, d] - origin[d]) / cell), dims[d] - 1)
-        c = cell_of[0, p] + dims[0] * (cell_of[1, p] + dims[1] * cell_of[2, p])
-        start[c + 1] += 1
-    for c in range(ncell):
+    start, order = cell_order(cell_of, dims)
+    return order, start, cell_of, dims, origin, cell
+
+
+@numba.njit(cache=True)
+def cell_order(cell_of, dims):
+    """The particles sorted by cell (a counting sort): (start (cells + 1,),
+    order (n,)), cell c's particles order[start[c]:start[c + 1]] in
+    increasing index; cell_of (3, n) each particle's cell along each axis of
+    the dims (3,) grid."""
+    n = cell_of.shape[1]
+    start = np.zeros(dims[0] * dims[1] * dims[2] + 1, dtype=np.int64)
+    for p in range(n):
+        start[cell_of[0, p] + dims[0] * (cell_of[1, p] + dims[1] * cell_of[2, p]) + 1] += 1
+    for c in range(start.shape[0] - 1):
         start[c + 1] += start[c]
     fill = start[:-1].copy()
     order = np.empty(n, dtype=np.int64)
@@ -158,7 +168,7 @@ def _counting_grid(position, radius, skin):
         c = cell_of[0, p] + dims[0] * (cell_of[1, p] + dims[1] * cell_of[2, p])
         order[fill[c]] = p
         fill[c] += 1
-    return order, start, cell_of, dims, origin, cell
+    return start, order
 
 
 @numba.njit(cache=True, inline="always")

@@ -9,10 +9,9 @@ import math
 import numba
 import numpy as np
 
-from viscobond.systems.kernels.bond_force import loads
 from viscobond.systems.kernels.bond_kinematics import image_of
 from viscobond.systems.kernels.leapfrog import leapfrog_step
-from viscobond.systems.kernels.neighbour_search import _match, bonded_partners
+from viscobond.systems.kernels.neighbour_search import _match, bonded_partners, cell_order
 from viscobond.systems.kernels.vector import add, row, sub
 
 
@@ -76,30 +75,6 @@ def periodic_leapfrog_step(step, time, dt, last_dt, parallel, position, velocity
             H[r, c] += dt * rate[r, c]
             applied[0, r, c] = L[r, c]
     return status
-
-
-@numba.njit(cache=True, error_model="numpy")
-def apply_periodic_bond_loads(position, matrix, image, i, j, intact, force_normal,
-                              force_tangential, moment_normal, moment_tangential, force, torque,
-                              sign, only):
-    """:func:`systems.kernels.bond_force.apply_bond_loads` with the branch
-    vector r_c = x_j + H image - x_i of a periodic cell (matrix (3, 3) [m],
-    image (nb, 3) int64)."""
-    for b in range(i.shape[0]):
-        if only.shape[0] > 0:
-            if not only[b]:
-                continue
-        elif not intact[b]:
-            continue
-        p, q = i[b], j[b]
-        f, mp, mq = loads(sub(image_of(row(position, q), b, matrix, image), row(position, p)),
-                          row(force_normal, b), row(force_tangential, b), row(moment_normal, b),
-                          row(moment_tangential, b))
-        for d in range(3):
-            force[p, d] += sign * f[d]
-            force[q, d] -= sign * f[d]
-            torque[p, d] += sign * mp[d]
-            torque[q, d] += sign * mq[d]
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -207,21 +182,10 @@ def _reduced_grid(position, radius, skin, matrix, periodic):
             width[d] = max(thin, (b - a) / n, 1e-300)
             dims[d] = int((b - a) / width[d]) + 1
     cell_of = np.empty((3, n), dtype=np.int64)
-    ncell = dims[0] * dims[1] * dims[2]
-    start = np.zeros(ncell + 1, dtype=np.int64)
     for p in range(n):
         for d in range(3):
             cell_of[d, p] = min(max(int((s[p, d] - lo[d]) / width[d]), 0), dims[d] - 1)
-        c = cell_of[0, p] + dims[0] * (cell_of[1, p] + dims[1] * cell_of[2, p])
-        start[c + 1] += 1
-    for c in range(ncell):
-        start[c + 1] += start[c]
-    fill = start[:-1].copy()
-    order = np.empty(n, dtype=np.int64)
-    for p in range(n):
-        c = cell_of[0, p] + dims[0] * (cell_of[1, p] + dims[1] * cell_of[2, p])
-        order[fill[c]] = p
-        fill[c] += 1
+    start, order = cell_order(cell_of, dims)
     return k, cell_of, dims, start, order
 
 

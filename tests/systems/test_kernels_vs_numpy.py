@@ -11,6 +11,7 @@ from viscobond.engine import default_pipeline
 from viscobond.systems.kernels.bond_kinematics import bond_kinematics
 from viscobond.systems.kernels.bond_breakage import breakage
 from viscobond.systems.kernels.bond_force import apply_bond_loads
+from viscobond.systems.kernels.bond_kinematics import NO_CELL
 from viscobond.systems.kernels.bond_laws.maxwell import EXPLICIT, EXPONENTIAL, maxwell
 
 
@@ -90,7 +91,7 @@ def test_maxwell_and_loads_match_numpy(seed, dt, exponential, relax_moments):
         close(g, w)
     force, torque = np.zeros((len(p), 3)), np.zeros((len(p), 3))
     apply_bond_loads(p.position, b.i, b.j, b.intact, *got, force, torque, 1.0,
-                     np.zeros(0, dtype=bool))
+                     np.zeros(0, dtype=bool), *NO_CELL)
     f_ref, t_ref = ref.bond_loads(p.position, b.i, b.j, got, len(p))
     close(force, f_ref)
     close(torque, t_ref)
