@@ -11,7 +11,10 @@ One :meth:`Scheduler.run`, exactly::
         if compiled and m > 0:
             stretch(m)                      # engine.stretch: the steps k+1 .. k+m in
             k += m                          # one call, the same bits; it checks the
-                                            # finite values every guard.every steps
+                                            # finite values every guard.every steps;
+                                            # a kernel may hand its step to Python
+                                            # (kernel_failed True): that step goes on
+                                            # from Python and the stretch ends there
         else:
             k += 1; python_step(k)          # the reference path
         if step % guard.every == 0: guard.check(state)
@@ -50,8 +53,11 @@ STRETCH_MAX = 100_000
 
 
 def has_kernel(system) -> bool:
-    """Whether the system's class offers a compiled step."""
-    return type(system).step_kernel is not System.step_kernel
+    """Whether the system offers a compiled step: its class does, and the
+    scene does not rule it out (``compiled_step`` False, which a system sets
+    in ``skip_reason`` where its compiled step does not cover the scene)."""
+    return (type(system).step_kernel is not System.step_kernel
+            and getattr(system, "compiled_step", True))
 
 
 class Scheduler:
@@ -103,16 +109,20 @@ class Scheduler:
             step, clock.origin_time + (step - clock.origin_step) * self.dt, self.dt)
 
     # -- the reference path ------------------------------------------------------------
-    def python_step(self):
+    def python_step(self, start=0):
+        """One step from Python; ``start`` > 0: the rest of a step whose
+        systems before ``start`` ran compiled (in a stretch, the accumulators
+        zeroed and the clock advanced if an integrator was among them)."""
         clock, dt, profile, spent = self.clock, self.dt, self.profile, self.spent
         if profile:
             tick = perf_counter()
-        for a in self.accumulators:
-            a.fill(0.0)
+        if start == 0:
+            for a in self.accumulators:
+                a.fill(0.0)
         if profile:
             spent[0] += perf_counter() - tick
-        moved = False
-        for n, s in enumerate(self.active):
+        moved = any(s.advances_time for s in self.active[:start])
+        for n, s in enumerate(self.active[start:], start):
             if s.trigger(clock.step, clock.time, dt):
                 if profile:
                     tick = perf_counter()
@@ -176,7 +186,13 @@ class Scheduler:
             self.inspect()
         if failed >= 0:
             n = owners[failed]
-            self.active[n].kernel_failed(self.views[n], int(status))
+            if self.active[n].kernel_failed(self.views[n], int(status)):
+                # the system asks for its Python run() on this step: the step goes
+                # on from Python, and the next stretch takes the tables afresh
+                self.python_step(start=n)
+                self.counts["python_steps"] += 1
+                self._stretch = None
+                return int(done) + 1
         return int(done)
 
     # -- the run -----------------------------------------------------------------------

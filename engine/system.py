@@ -132,9 +132,13 @@ class System:
         ``always`` runs from Python on the steps it fires."""
         return None
 
-    def kernel_failed(self, view, status) -> None:
+    def kernel_failed(self, view, status) -> bool:
         """Raise the error of a compiled step that returned ``status`` >= 0
-        (default: particle ``status`` went non-finite)."""
+        (default: particle ``status`` went non-finite), or return True: the
+        compiled step left this step to :meth:`run` (a system that is cheap to
+        check compiled but whose rare work needs Python, such as the
+        NeighbourSearch's rebuilds). The step then goes on from Python, this
+        system's run() first; the compiled kernel must have changed nothing."""
         raise view.non_finite("particles", int(status))
 
     def __repr__(self):

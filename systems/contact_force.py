@@ -8,11 +8,15 @@ import numpy as np
 from viscobond.engine.system import System
 from viscobond.systems.contact_laws import ContactLaw
 from viscobond.engine.pipeline import flag
-from viscobond.systems.kernels.contact_laws import particle_contacts, wall_contacts
+from viscobond.systems.kernels.contact_laws import contact_step
 from viscobond.systems.kernels.mesh import mesh_contacts, mesh_motion
 
 _NO_IMAGE = np.zeros((0, 3), dtype=np.int64)
 _NO_CELL = np.zeros((3, 3))
+#: the wall arguments of contact_step without walls
+_NO_WALLS = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int64),
+             np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)),
+             np.zeros((0, 3)))
 _MESH_READS = ("meshes.origin", "meshes.velocity", "meshes.angular_velocity", "triangles.mesh",
                "triangles.vertices", "triangles.vertex_id", "mesh_contacts.particle",
                "mesh_contacts.triangle")
@@ -74,27 +78,36 @@ class ContactForce(System):
         self.periodic = "cell" in tables
         if self.periodic:
             self.reads += ("contacts.image", "cell.matrix", "cell.velocity")
-        if "triangles" in tables and len(tables["triangles"]):
+        meshes = "triangles" in tables and len(tables["triangles"])
+        if meshes:
             self.reads += _MESH_READS
             self.writes += _MESH_WRITES
             self.accumulates += ("meshes.force", "meshes.torque")
+        self.compiled_step = not meshes  # the mesh contacts run from Python
         return reason
 
-    def run(self, view):
+    def step_kernel(self, view):
+        """Particle and wall contacts in one compiled step
+        (:func:`systems.kernels.contact_laws.contact_step`)."""
         p, c = view.particles, view.contacts
-        args = self.law.arguments()
         if self.periodic:
             cell = (c.image, view.cell.matrix[0], view.cell.velocity[0])
         else:
             cell = (_NO_IMAGE, _NO_CELL, _NO_CELL)
-        particle_contacts(p.position, p.velocity, p.angular_velocity, p.radius, p.mass, c.i, c.j,
-                          *cell, c.spring, c.overlap, c.force, p.force, p.torque, view.last_dt,
-                          *args)
         if "walls.point" in self.reads:
             w, wc = view.walls, view.wall_contacts
-            wall_contacts(p.position, p.velocity, p.angular_velocity, p.radius, p.mass, w.point,
-                          w.normal, w.velocity, wc.wall, wc.particle, wc.spring, wc.overlap,
-                          wc.force, p.force, p.torque, w.force, view.last_dt, *args)
+            walls = (True, w.point, w.normal, w.velocity, wc.wall, wc.particle, wc.spring,
+                     wc.overlap, wc.force, w.force)
+        else:
+            walls = (False, *_NO_WALLS)
+        return contact_step, (p.position, p.velocity, p.angular_velocity, p.radius, p.mass, c.i,
+                              c.j, *cell, c.spring, c.overlap, c.force, p.force, p.torque,
+                              *walls, *self.law.arguments())
+
+    def run(self, view):
+        p = view.particles
+        System.run(self, view)  # the particle and wall contacts: the compiled step
+        args = self.law.arguments()
         if "triangles.vertices" in self.reads:
             m, t, mc = view.meshes, view.triangles, view.mesh_contacts
             mesh_contacts(p.position, p.velocity, p.angular_velocity, p.radius, p.mass, m.origin,

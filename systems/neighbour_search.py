@@ -10,13 +10,15 @@ from viscobond.engine.pipeline import flag, number
 from viscobond.engine.system import System
 from viscobond.systems.kernels.periodic import build_periodic_pairs
 from viscobond.systems.periodic import check_width
-from viscobond.systems.kernels.neighbour_search import (build_mesh_pairs, build_pairs,
+from viscobond.systems.kernels.neighbour_search import (build_mesh_pairs, build_pairs, needs_python,
+                                                        search_check,
                                                         build_wall_pairs, displacement_spread,
                                                         mesh_approach, same, unlisted,
                                                         wall_approach)
 
 _NO_INDEX = np.empty(0, dtype=np.int64)
 _NO_FLAG = np.empty(0, dtype=np.bool_)
+_NO_POINTS = np.empty((0, 3))
 
 
 def _carry(table, source, **columns):
@@ -153,7 +155,35 @@ class NeighbourSearch(System):
                 reads.append("bonds.image")
         self.reads = tuple(reads)
         self.writes = type(self).writes + (("contacts.image",) if self.periodic else ())
+        # the compiled check covers plain particle pairs and plane walls
+        self.compiled_step = self.check and not self.periodic and "triangles" not in tables
         return super().skip_reason(tables)
+
+    def step_kernel(self, view):
+        """The per-step tests of :meth:`run` compiled
+        (:func:`systems.kernels.neighbour_search.search_check`): a step on
+        which run() would do something (rebuild a list, add the pairs of
+        bonds that broke) is handed to run() (:meth:`kernel_failed`)."""
+        p = view.particles
+        last = view.contacts.table.build
+        walls = view.walls if "walls.point" in self.reads else None
+        intact = view.bonds.intact if "bonds.intact" in self.reads else _NO_FLAG
+        if (last is None or "pair_count" not in last or last["particles"] != len(p)
+                or (last["intact"] is None) != ("bonds.intact" not in self.reads)
+                or (walls is not None and (last["walls"] is None
+                                           or len(last["walls"]) != len(walls.point)))):
+            return needs_python, ()  # run() builds: every step from Python until then
+        was = _NO_FLAG if last["intact"] is None else last["intact"]
+        if walls is None:
+            wall_args = (False, _NO_POINTS, _NO_POINTS, _NO_POINTS, _NO_POINTS, p.position)
+        else:
+            wall_args = (True, walls.normal, last["normals"], walls.point, last["walls"],
+                         last["wall_position"])
+        return search_check, (self.skin, p.radius, last["radius"], intact, was, p.position,
+                              last["position"], *wall_args)
+
+    def kernel_failed(self, view, status):
+        return True  # the compiled check found work for run()
 
     def _cell_moved_apart(self, p, matrix, last) -> bool:
         """The rebuild test of the pair list in a deforming periodic cell

@@ -270,3 +270,21 @@ def wall_contacts(position, velocity, angular_velocity, radius, mass, point, nor
             force[p, d] += f[d]
             torque[p, d] += t_i[d]
             wall_force[w, d] -= f[d]
+
+
+@numba.njit(cache=True)
+def contact_step(step, time, dt, last_dt, position, velocity, angular_velocity, radius, mass, i,
+                 j, image, matrix, cell_velocity, spring, overlap, pair_force, force, torque,
+                 walls, point, normal, wall_velocity, wall, particle, wall_spring, wall_overlap,
+                 wall_pair_force, wall_force, kind, k_n, k_t, damping, friction, rolling):
+    """The compiled step of ContactForce without meshes: :func:`particle_contacts`,
+    then with ``walls`` :func:`wall_contacts` (the arguments of both, in order)."""
+    particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, image, matrix,
+                      cell_velocity, spring, overlap, pair_force, force, torque, last_dt, kind,
+                      k_n, k_t, damping, friction, rolling)
+    if walls:
+        wall_contacts(position, velocity, angular_velocity, radius, mass, point, normal,
+                      wall_velocity, wall, particle, wall_spring, wall_overlap, wall_pair_force,
+                      force, torque, wall_force, last_dt, kind, k_n, k_t, damping, friction,
+                      rolling)
+    return -1

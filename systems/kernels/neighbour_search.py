@@ -530,3 +530,34 @@ def mesh_approach(position, reference, vertices, vertex_reference):
                 s += e * e
             worst_v = max(worst_v, s)
     return math.sqrt(worst_p) + math.sqrt(worst_v)
+
+
+@numba.njit(cache=True)
+def search_check(step, time, dt, last_dt, skin, radius, last_radius, intact, was, position,
+                 last_position, walls, normal, last_normal, point, last_point, wall_position):
+    """The compiled step of NeighbourSearch: -1 where its run() would change
+    nothing (the lists still hold every pair within reach), else 0: the
+    step needs its Python run() (a rebuild, or bonds broke and their pairs
+    join the list). The same tests, through the same functions, as run():
+    the radii and the intact flags as at the last build (``intact`` and
+    ``was`` both (0,): no bonds), the packing moved apart by at most half the skin, and with
+    ``walls`` the walls' normals unchanged and no particle closer to a wall
+    than the skin by more than the skin."""
+    if not same(last_radius, radius):
+        return 0
+    if not same(was, intact):
+        return 0
+    if displacement_spread(position, last_position) > 0.5 * skin:
+        return 0
+    if walls:
+        if not same(last_normal, normal):
+            return 0
+        if wall_approach(position, wall_position, point, last_point, normal) > skin:
+            return 0
+    return -1
+
+
+@numba.njit(cache=True)
+def needs_python(step, time, dt, last_dt):
+    """A compiled step that hands every step to its system's run() (status 0)."""
+    return 0

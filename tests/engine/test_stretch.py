@@ -190,11 +190,20 @@ def impact():
 
 
 def test_the_impact_scene_bit_for_bit():
-    """Contacts, breakage and neighbour-list rebuilds (NeighbourSearch has no
-    compiled step: every step from Python, the same bits either way)."""
-    (fast, _), (slow, _) = both(impact, 500, 3.32e-7)
+    """Contacts, breakage and neighbour-list rebuilds: the NeighbourSearch's
+    compiled check hands the steps with work (a rebuild, broken bonds'
+    pairs to add) to its Python run(), the rest of such a step runs from
+    Python, and the steps between run in stretches: the same bits as every
+    step from Python, contacts and their springs included."""
+    (fast, _), (slow, _) = both(impact, 700, 3.32e-7)
     assert_same(state(fast), state(slow))
+    assert len(fast.contacts) and len(fast.tables["wall_contacts"])
+    for name, a in fast.contacts._data.items():
+        np.testing.assert_array_equal(a, slow.contacts._data[name], err_msg=name)
     assert not fast.bonds.intact.all()
+    counts = fast.run_counts
+    assert counts["stretches"] > 0 and 0 < counts["python_steps"] < counts["compiled_steps"]
+    assert slow.run_counts["stretches"] == 0
 
 
 def test_a_non_finite_state_in_a_stretch_raises_as_the_per_step_path():
