@@ -92,9 +92,15 @@ class Scheduler:
         first = advancing.index(True) if any(advancing) else len(self.active)
         self.after = [n > first for n in range(len(self.active))]
 
-    def bind(self):
-        """Views, accumulator arrays and table versions of the tables as they are."""
-        self.views = [View(s, self.scene.tables, self.clock) for s in self.active]
+    def bind(self, changed=None):
+        """Views, accumulator arrays and table versions of the tables as they
+        are; ``changed``: only the tables of these names changed since the
+        last bind (the views take those afresh)."""
+        if changed is None:
+            self.views = [View(s, self.scene.tables, self.clock) for s in self.active]
+        else:
+            for v in self.views:
+                v.rebind(self.scene.tables, changed)
         self.accumulators = [t._data[c.name] for t in self.tables for c in t.schema
                              if c.accumulator]
         self.versions = [t.version for t in self.tables]
@@ -130,7 +136,8 @@ class Scheduler:
                 if profile:
                     spent[n + 1] += perf_counter() - tick
                 if s.restructures and [t.version for t in self.tables] != self.versions:
-                    self.bind()
+                    self.bind({name for name, t, v in zip(self.scene.tables, self.tables,
+                                                          self.versions) if t.version != v})
             if s.advances_time and not moved:
                 self.advance(clock.step + 1)
                 moved = True
@@ -150,6 +157,8 @@ class Scheduler:
         python = [(s.trigger, 0 if after else 1)
                   for s, compiled, after in zip(self.active, self.kernels, self.after)
                   if not compiled]
+        if not python:
+            return limit
         origin, t0 = clock.origin_step, clock.origin_time
         for k in range(1, limit + 1):  # iteration k sees step s0 + k (after) or s0 + k - 1
             for trigger, before in python:

@@ -199,6 +199,7 @@ class View:
     def __init__(self, system: System, tables, clock: Clock):
         self._clock = clock
         self._system = system.name
+        self._restructures = system.restructures
         cols: dict[str, tuple[set, set]] = {}
         for mode, refs in (("r", system.reads),
                            ("w", (*system.writes, *system.accumulates))):
@@ -207,9 +208,16 @@ class View:
                 cols.setdefault(table, (set(), set()))[mode == "w"].add(column)
         for table in system.restructures:
             cols.setdefault(table, (set(), set()))
-        for table, (readable, writable) in cols.items():
-            setattr(self, table, TableView(system.name, tables[table], readable - writable,
-                                           writable, table in system.restructures))
+        self._cols = cols
+        self.rebind(tables, cols)
+
+    def rebind(self, tables, names) -> None:
+        """Take the columns of the tables ``names`` afresh (after they changed size)."""
+        for table in names:
+            if table in self._cols:
+                readable, writable = self._cols[table]
+                setattr(self, table, TableView(self._system, tables[table], readable - writable,
+                                               writable, table in self._restructures))
 
     step = property(lambda self: self._clock.step)
     time = property(lambda self: self._clock.time)

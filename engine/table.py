@@ -299,6 +299,26 @@ class Table:
         self.version += 1
         return range(start, start + n)
 
+    def append(self, **columns) -> range:
+        """Append rows from the engine's own systems, of values already
+        valid: arrays of the columns' dtypes and row shapes, one row per
+        entry (no validation, unlike :meth:`add`; for per-step use, such as
+        the NeighbourSearch adding the pairs of bonds that broke). Columns
+        not given take their default; a lazy column given is stored from
+        here on. Returns the range of the new rows."""
+        n = len(next(iter(columns.values())))
+        start = len(self)
+        for name in columns:
+            if name not in self._data:
+                self._data[name] = self._columns[name].empty(start)
+        for c in self.schema:
+            if c.name in self._data:
+                block = columns[c.name] if c.name in columns else c.empty(n)
+                self._data[c.name] = np.concatenate([self._data[c.name], block])
+        self.initialised.update(columns)
+        self.version += 1
+        return range(start, start + n)
+
     def replace(self, **columns) -> range:
         """Replace every row by new ones (a structural change, for the engine
         and for systems that declare the table in ``restructures``). The

@@ -258,7 +258,7 @@ class NeighbourSearch(System):
             if self.periodic:
                 extra["image"] = image[keep]
             if keep.any():
-                contacts.add(i=i[keep], j=j[keep], **extra)
+                contacts.append(i=i[keep], j=j[keep], **extra)  # a bond's pair: valid
                 build["appended"] += int(np.count_nonzero(keep))
         if pairs:
             bonded = (_NO_INDEX, _NO_INDEX, _NO_FLAG) if bonds is None else (

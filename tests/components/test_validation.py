@@ -488,3 +488,21 @@ def test_default_pipeline_breakage_must_be_a_bool():
 def test_run_refuses_bools_for_steps_and_dt(kwargs):
     with pytest.raises(ValueError, match="Scene.run: (steps|dt) must be"):
         chain(4).run(**kwargs)
+
+
+def test_the_engines_unvalidated_append_equals_add_for_valid_rows():
+    """Table.append (the NeighbourSearch's per-step path for broken bonds'
+    pairs) stores what add stores for valid values: the same columns, the
+    defaults, a lazy column taken in, the version bumped."""
+    rows = dict(i=np.array([0, 2]), j=np.array([1, 3]))
+    added, appended = Contacts(), Contacts()
+    for table in (added, appended):
+        table.add(i=[4], j=[5])
+    added.add(**rows, image=np.array([[1, 0, 0], [0, 0, 0]]))
+    version = appended.version
+    assert appended.append(**rows, image=np.array([[1, 0, 0], [0, 0, 0]])) == range(1, 3)
+    assert appended.version == version + 1
+    assert added._data.keys() == appended._data.keys()
+    for name, a in added._data.items():
+        np.testing.assert_array_equal(a, appended._data[name], err_msg=name)
+        assert a.dtype == appended._data[name].dtype
