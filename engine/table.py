@@ -287,6 +287,19 @@ class Table:
         for name, values in columns.items():
             self.column(name)
             new[name] = self._validated(name, values, n)
+        return self._append(n, new)
+
+    def append(self, **columns) -> range:
+        """Append rows from the engine's own systems, of values already
+        valid: arrays of the columns' dtypes and row shapes, one row per
+        entry (no validation, unlike :meth:`add`; for per-step use, such as
+        the NeighbourSearch adding the pairs of bonds that broke). Columns
+        not given take their default; a lazy column given is stored from
+        here on. Returns the range of the new rows."""
+        return self._append(len(next(iter(columns.values()))), columns)
+
+    def _append(self, n, new) -> range:
+        """Append ``n`` rows: the arrays ``new`` by column, the defaults elsewhere."""
         start = len(self)
         for name in new:  # a lazy column given now is stored from here on
             if name not in self._data:
@@ -296,26 +309,6 @@ class Table:
                 block = new[c.name] if c.name in new else c.empty(n)
                 self._data[c.name] = np.concatenate([self._data[c.name], block])
         self.initialised.update(new)
-        self.version += 1
-        return range(start, start + n)
-
-    def append(self, **columns) -> range:
-        """Append rows from the engine's own systems, of values already
-        valid: arrays of the columns' dtypes and row shapes, one row per
-        entry (no validation, unlike :meth:`add`; for per-step use, such as
-        the NeighbourSearch adding the pairs of bonds that broke). Columns
-        not given take their default; a lazy column given is stored from
-        here on. Returns the range of the new rows."""
-        n = len(next(iter(columns.values())))
-        start = len(self)
-        for name in columns:
-            if name not in self._data:
-                self._data[name] = self._columns[name].empty(start)
-        for c in self.schema:
-            if c.name in self._data:
-                block = columns[c.name] if c.name in columns else c.empty(n)
-                self._data[c.name] = np.concatenate([self._data[c.name], block])
-        self.initialised.update(columns)
         self.version += 1
         return range(start, start + n)
 
