@@ -8,11 +8,10 @@ import numpy as np
 from viscobond.engine.system import System
 from viscobond.systems.contact_laws import ContactLaw
 from viscobond.engine.pipeline import flag
+from viscobond.systems.kernels.bond_kinematics import NO_CELL
 from viscobond.systems.kernels.contact_laws import contact_step
 from viscobond.systems.kernels.mesh import mesh_contacts, mesh_motion
 
-_NO_IMAGE = np.zeros((0, 3), dtype=np.int64)
-_NO_CELL = np.zeros((3, 3))
 #: the wall arguments of contact_step without walls
 _NO_WALLS = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int64),
              np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)),
@@ -93,7 +92,7 @@ class ContactForce(System):
         if self.periodic:
             cell = (c.image, view.cell.matrix[0], view.cell.velocity[0])
         else:
-            cell = (_NO_IMAGE, _NO_CELL, _NO_CELL)
+            cell = (NO_CELL[1], NO_CELL[0], NO_CELL[0])  # no image: H, Hdot unread
         if "walls.point" in self.reads:
             w, wc = view.walls, view.wall_contacts
             walls = (True, w.point, w.normal, w.velocity, wc.wall, wc.particle, wc.spring,

@@ -6,10 +6,11 @@ from __future__ import annotations
 import numpy as np
 
 from viscobond.engine.system import System
+from viscobond.systems.kernels.bond_kinematics import NO_CELL
 from viscobond.systems.kernels.periodic import love_weber, periodic_leapfrog_step
 from viscobond.systems.leapfrog import Leapfrog
 
-_NO_IMAGE = np.zeros((0, 3), dtype=np.int64)
+_NO_IMAGE = NO_CELL[1]
 _NO_INDEX = np.zeros(0, dtype=np.int64)
 
 

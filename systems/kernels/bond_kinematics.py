@@ -12,7 +12,8 @@ from viscobond.systems.kernels.vector import (add, axpy, compose, dot, matrix, o
 
 
 #: (cell matrix, images) of a scene without a periodic cell: the kernels that
-#: take them then read no image
+#: take them then read no image (the systems' one copy; engine.timestep,
+#: which imports no kernel module at import, has its own NO_IMAGES)
 NO_CELL = (np.zeros((3, 3)), np.zeros((0, 3), dtype=np.int64))
 #: below this (a / 2)^2, tan(a / 2) / (a / 2) is its Taylor series
 SERIES_LIMIT = 1e-4
