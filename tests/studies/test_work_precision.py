@@ -63,13 +63,13 @@ def test_smoke_writes_netcdf_and_png_matching_the_dataset(smoke):
         for name in ("error", "stable", "run_time_s", "steps", "order", "speedup"):
             np.testing.assert_array_equal(nc[name].values, ds[name].values)
         # every point that finished was timed, at least once, with a positive time
-        # or marked (nan) as not above the call overhead, which the smoke's shortest
-        # runs can be on a loaded machine; the finest points are always above it
+        # or marked (nan) as not above the call overhead, which the smoke's short
+        # runs can be on a loaded machine (a timing, which no test asserts: a fresh
+        # clone's run beside another suite had the finest point below it once)
         done = np.isfinite(nc.error.values)
         assert np.all(nc.repeats.values[done] >= 1)
         t = nc.run_time_s.values
         assert np.all((t[done] > 0) | np.isnan(t[done]))
-        assert np.all(t[..., -1][done[..., -1]] > 0)
         # the stable flag is the stated criterion on the stored error
         np.testing.assert_array_equal(nc.stable.values == 1,
                                       nc.error.values < nc.attrs["unstable_error"])
