@@ -13,11 +13,14 @@ _OVERLAP = Column("overlap", unit="m", doc="overlap of the surfaces (negative: a
 
 class Contacts(Table):
     """Candidate particle-particle contacts: the Verlet list of
-    :class:`systems.NeighbourSearch` (pairs closer than the skin, and the
-    pairs of bonds broken since the last build), one row per pair i < j:
-    sorted as built, the broken bonds' pairs appended after. The search
-    rebuilds the rows; every other column is carried over per pair, so the
-    tangential history survives rebuilds.
+    :class:`systems.NeighbourSearch` (pairs closer than the skin), one row
+    per pair i < j, sorted by (i, j). A bonded pair is listed with its bond
+    (``bond``) and masked while that bond is intact: ContactForce gives it
+    no force (overlap, spring and force 0), and it is a contact from the
+    step after its bond breaks, with no history, without any change of the
+    list (as LAMMPS masks its special bonds). The search rebuilds the rows;
+    every other column is carried over per pair, so the tangential history
+    survives rebuilds.
     """
 
     name = "contacts"
@@ -32,6 +35,8 @@ class Contacts(Table):
         _HISTORY,
         _OVERLAP,
         Column("force", shape=(3,), unit="N", doc="contact force on particle i"),
+        Column("bond", dtype=np.int64, default=-1, lazy=True,
+               doc="the bond joining the pair (-1: none): no force while it is intact"),
         Column("image", shape=(3,), dtype=np.int64, default=0, lazy=True,
                doc="periodic image of particle j: the contact is between x_i and x_j + H image"),
     )

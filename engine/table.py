@@ -289,15 +289,6 @@ class Table:
             new[name] = self._validated(name, values, n)
         return self._append(n, new)
 
-    def append(self, **columns) -> range:
-        """Append rows from the engine's own systems, of values already
-        valid: arrays of the columns' dtypes and row shapes, one row per
-        entry (no validation, unlike :meth:`add`; for per-step use, such as
-        the NeighbourSearch adding the pairs of bonds that broke). Columns
-        not given take their default; a lazy column given is stored from
-        here on. Returns the range of the new rows."""
-        return self._append(len(next(iter(columns.values()))), columns)
-
     def _append(self, n, new) -> range:
         """Append ``n`` rows: the arrays ``new`` by column, the defaults elsewhere."""
         start = len(self)
@@ -324,6 +315,15 @@ class Table:
         except Exception:
             self._data = old
             raise
+
+    def refill(self, **columns) -> range:
+        """:meth:`replace` with the engine's own rows, of values already
+        valid: arrays of the columns' dtypes and row shapes, one row per
+        entry (no validation; for the NeighbourSearch rebuilding its lists
+        during a run). Columns not given take their default; a lazy column
+        given is stored from here on."""
+        self._data = self._store()
+        return self._append(len(next(iter(columns.values()))), columns)
 
     def _count(self, columns) -> int:
         counts = {}

@@ -16,6 +16,8 @@ from viscobond.systems.kernels.mesh import mesh_contacts, mesh_motion
 _NO_WALLS = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int64),
              np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)),
              np.zeros((0, 3)))
+#: the bond arguments of contact_step without bonds (no pair is masked)
+_NO_MASK = (np.zeros(0, np.int64), np.zeros(0, np.bool_))
 _MESH_READS = ("meshes.origin", "meshes.velocity", "meshes.angular_velocity", "triangles.mesh",
                "triangles.vertices", "triangles.vertex_id", "mesh_contacts.particle",
                "mesh_contacts.triangle")
@@ -31,6 +33,7 @@ class ContactForce(System):
     (:class:`components.meshes.Meshes`, :class:`~components.meshes.Triangles`)
     likewise, a sphere touching a mesh once per contact point whether on a
     face, an edge or a corner (:func:`systems.kernels.mesh.mesh_contacts`).
+    A pair whose bond (``contacts.bond``) is intact is masked: no force.
     In a periodic cell a contact joins particle i to the image x_j + H k of
     particle j (k = ``contacts.image``, from the NeighbourSearch), moving
     at v_j + Hdot k.
@@ -46,7 +49,7 @@ class ContactForce(System):
     """
 
     requires = ("particles",)
-    periodic = False  # (instances pickled before the option existed)
+    periodic = bonded = False  # (instances pickled before the options existed)
     writes = ("contacts.spring", "contacts.overlap", "contacts.force")
     accumulates = ("particles.force", "particles.torque")
     _PARTICLES = ("particles.position", "particles.velocity", "particles.angular_velocity",
@@ -74,6 +77,9 @@ class ContactForce(System):
         self.writes = (*type(self).writes, *(("wall_contacts.spring", "wall_contacts.overlap",
                                               "wall_contacts.force") if walls else ()))
         self.accumulates = (*type(self).accumulates, *(("walls.force",) if walls else ()))
+        self.bonded = "bonds" in tables
+        if self.bonded:  # the pairs of intact bonds are masked
+            self.reads += ("contacts.bond", "bonds.intact")
         self.periodic = "cell" in tables
         if self.periodic:
             self.reads += ("contacts.image", "cell.matrix", "cell.velocity")
@@ -99,8 +105,9 @@ class ContactForce(System):
                      wc.overlap, wc.force, w.force)
         else:
             walls = (False, *_NO_WALLS)
+        mask = (c.bond, view.bonds.intact) if self.bonded else _NO_MASK
         return contact_step, (p.position, p.velocity, p.angular_velocity, p.radius, p.mass, c.i,
-                              c.j, *cell, c.spring, c.overlap, c.force, p.force, p.torque,
+                              c.j, *mask, *cell, c.spring, c.overlap, c.force, p.force, p.torque,
                               *walls, *self.law.arguments())
 
     def run(self, view):

@@ -10,11 +10,10 @@ from viscobond.engine.pipeline import flag, number
 from viscobond.engine.system import System
 from viscobond.systems.kernels.periodic import build_periodic_pairs
 from viscobond.systems.periodic import check_width
-from viscobond.systems.kernels.neighbour_search import (build_mesh_pairs, build_pairs, needs_python,
-                                                        search_check,
+from viscobond.systems.kernels.neighbour_search import (build_mesh_pairs, build_pairs,
                                                         build_wall_pairs, displacement_spread,
-                                                        mesh_approach, same, unlisted,
-                                                        wall_approach)
+                                                        mesh_approach, needs_python, same,
+                                                        search_check, wall_approach)
 
 _NO_INDEX = np.empty(0, dtype=np.int64)
 _NO_FLAG = np.empty(0, dtype=np.bool_)
@@ -32,31 +31,29 @@ def _carry(table, source, **columns):
         values = c.empty(len(source))
         values[kept] = table._data[c.name][rows]
         columns[c.name] = values
-    table.replace(**columns)
+    table.refill(**columns)  # the engine's own rows: valid
 
 
 class NeighbourSearch(System):
     """Verlet lists of particle pairs whose surface gap is at most ``skin``
-    [m] (the contacts table: sorted by (i, j) as built, then the pairs of
-    the bonds broken since, as they broke) and of particles within
+    [m] (the contacts table, sorted by (i, j)) and of particles within
     ``skin`` of a wall (wall_contacts, sorted by (wall, particle)), each
-    built in one compiled pass (cell list, exclusion of the intact bonded
-    pairs, history carried over). Bonded pairs are left out unless
-    ``include_bonded`` (as MUSEN does). Every other column of the contact
-    tables is carried over per pair across rebuilds, so the tangential
-    contact history survives them. The list's buffer grows by itself; there
-    is no overflow to handle.
+    built in one compiled pass (cell list, the bond of each bonded pair,
+    history carried over). A bonded pair is listed with its bond
+    (``contacts.bond``) and masked by ContactForce while the bond is intact,
+    as LAMMPS masks its special bonds; ``include_bonded`` lists no bonds,
+    so bonded pairs are contacts too (as MUSEN offers). Every other column
+    of the contact tables is carried over per pair across rebuilds, so the
+    tangential contact history survives them. The list's buffer grows by
+    itself; there is no overflow to handle.
 
     What must be correct is only that every touching pair is listed; a list
     may hold more (ContactForce gives a pair with a gap no force and clears
     its spring). So each change costs only what it must:
 
-    * A bond breaks: its pair is appended to the pair list at once (no
-      history yet), whatever its gap; nothing is rebuilt (it drops out at
-      the next rebuild if by then its gap is above the skin). Nothing
-      depends on the order of the rows: ContactForce adds up their loads in
-      row order (the order changes round-off only) and a rebuild matches
-      the old rows by pair.
+    * A bond breaks: nothing changes. Its pair is listed if it was within
+      the skin at the last build, and masked no more; if it was not, the
+      rebuild test below holds for it as for any pair.
     * The particles move relative to each other: the pair list is rebuilt
       when max_p |d_p - c| > skin / 2, d_p the displacement of particle p
       since the last pair build and c the centre of the bounding box of the
@@ -101,8 +98,8 @@ class NeighbourSearch(System):
       a fixed cell this is the test above.
 
     A change these do not cover (particles added or removed, radii changed,
-    a bond intact again, bonds added or removed, a wall added or turned,
-    triangles added or removed) rebuilds the lists it concerns.
+    bonds added or removed, a wall added or turned, triangles added or
+    removed) rebuilds the lists it concerns.
 
     ``check=False`` rebuilds both lists every time the search runs, needed
     or not (LAMMPS's ``neigh_modify check no``): for tests and comparisons,
@@ -110,8 +107,7 @@ class NeighbourSearch(System):
 
     ``contacts.build`` holds what the lists were built from and the counts:
     ``count`` (runs that rebuilt a list), ``pair_count``, ``wall_count`` and
-    ``mesh_count`` (rebuilds of each list) and ``appended`` (pairs of broken
-    bonds added).
+    ``mesh_count`` (rebuilds of each list).
 
     The search runs only when a later system reads its lists (a
     ContactForce); otherwise the plan drops it and it costs nothing.
@@ -128,7 +124,7 @@ class NeighbourSearch(System):
               "mesh_contacts.particle", "mesh_contacts.triangle")
     on_demand = True
     check = True  # (instances pickled before the option existed)
-    periodic = False
+    periodic = masks = False
 
     def __init__(self, skin: float, include_bonded: bool = False, trigger=None,
                  check: bool = True):
@@ -142,7 +138,8 @@ class NeighbourSearch(System):
     def skip_reason(self, tables):
         # what it reads depends on the tables the scene has
         reads = ["particles.position", "particles.radius"]
-        if "bonds" in tables and not self.include_bonded:
+        self.masks = "bonds" in tables and not self.include_bonded
+        if self.masks:
             reads += ["bonds.i", "bonds.j", "bonds.intact"]
         if "walls" in tables:
             reads += ["walls.point", "walls.normal"]
@@ -151,10 +148,9 @@ class NeighbourSearch(System):
         self.periodic = "cell" in tables
         if self.periodic:
             reads += ["cell.matrix", "cell.periodic"]
-            if "bonds.intact" in reads:
-                reads.append("bonds.image")
         self.reads = tuple(reads)
-        self.writes = type(self).writes + (("contacts.image",) if self.periodic else ())
+        self.writes = type(self).writes + (("contacts.bond",) if self.masks else ()) + (
+            ("contacts.image",) if self.periodic else ())
         # the compiled check covers plain particle pairs and plane walls
         self.compiled_step = self.check and not self.periodic and "triangles" not in tables
         return super().skip_reason(tables)
@@ -167,20 +163,22 @@ class NeighbourSearch(System):
         p = view.particles
         last = view.contacts.table.build
         walls = view.walls if "walls.point" in self.reads else None
-        intact = view.bonds.intact if "bonds.intact" in self.reads else _NO_FLAG
         if (last is None or "pair_count" not in last or last["particles"] != len(p)
-                or (last["intact"] is None) != ("bonds.intact" not in self.reads)
+                or last.get("bonds", -1) != self._bond_count(view)
                 or (walls is not None and (last["walls"] is None
                                            or len(last["walls"]) != len(walls.point)))):
             return needs_python, ()  # run() builds: every step from Python until then
-        was = _NO_FLAG if last["intact"] is None else last["intact"]
         if walls is None:
             wall_args = (False, _NO_POINTS, _NO_POINTS, _NO_POINTS, _NO_POINTS, p.position)
         else:
             wall_args = (True, walls.normal, last["normals"], walls.point, last["walls"],
                          last["wall_position"])
-        return search_check, (self.skin, p.radius, last["radius"], intact, was, p.position,
-                              last["position"], *wall_args)
+        return search_check, (self.skin, p.radius, last["radius"], p.position, last["position"],
+                              *wall_args)
+
+    def _bond_count(self, view):
+        """The bonds the list masks (None: it masks none)."""
+        return len(view.bonds.i) if self.masks else None
 
     def kernel_failed(self, view, status):
         return True  # the compiled check found work for run()
@@ -205,29 +203,20 @@ class NeighbourSearch(System):
     def run(self, view):
         p = view.particles
         contacts = view.contacts.table
-        bonds = view.bonds if "bonds.intact" in self.reads else None
+        bonds = view.bonds if self.masks else None
         walls = view.walls if "walls.point" in self.reads else None
         triangles = view.triangles if "triangles.vertices" in self.reads else None
-        intact = None if bonds is None else bonds.intact
         n = len(p)
         last = contacts.build
         fresh = (not self.check or last is None or "pair_count" not in last
-                 or last["particles"] != n
+                 or last["particles"] != n or last.get("bonds", -1) != self._bond_count(view)
                  or not same(last["radius"], p.radius))
-        pairs, wall_list, broken = fresh, fresh and walls is not None, None
+        pairs, wall_list = fresh, fresh and walls is not None
         mesh_list = fresh and triangles is not None
         if not fresh:
-            was = last["intact"]
-            if (intact is None) != (was is None) or (was is not None and len(was) != len(intact)):
-                pairs = True
-            elif was is not None and not same(was, intact):
-                if np.any(intact & ~was):
-                    pairs = True  # a bond intact again: its pair must go
-                else:
-                    broken = np.flatnonzero(was & ~intact)
-            if not pairs and self.periodic:
+            if self.periodic:
                 pairs = self._cell_moved_apart(p, view.cell.matrix[0], last)
-            elif not pairs:
+            else:
                 pairs = displacement_spread(p.position, last["position"]) > 0.5 * self.skin
             if walls is not None:
                 point = last["walls"]
@@ -240,45 +229,37 @@ class NeighbourSearch(System):
                 mesh_list = (corners is None or corners.shape != triangles.vertices.shape
                              or mesh_approach(p.position, last["mesh_position"],
                                               triangles.vertices, corners) > self.skin)
-        if not (pairs or wall_list or mesh_list or broken is not None):
+        if not (pairs or wall_list or mesh_list):
             return
         build = dict(particles=n, count=0, pair_count=0, wall_count=0, mesh_count=0,
-                     appended=0, capacity=8 * n, walls=None, normals=None, wall_position=None,
+                     capacity=8 * n, walls=None, normals=None, wall_position=None,
                      mesh_vertices=None, mesh_position=None)
         if last is not None:
             build.update(last)
             build["particles"] = n
-        if broken is not None and not pairs:  # bonds broke: their pairs join the list
-            i, j = bonds.i[broken], bonds.j[broken]
-            extra = {}
-            if self.periodic:  # the bond's image, from the lower index to the higher
-                image = bonds.image[broken] * np.where(i > j, -1, 1)[:, None]
-            i, j = np.minimum(i, j), np.maximum(i, j)
-            keep = unlisted(contacts.i, contacts.j, i, j)
-            if self.periodic:
-                extra["image"] = image[keep]
-            if keep.any():
-                contacts.append(i=i[keep], j=j[keep], **extra)  # a bond's pair: valid
-                build["appended"] += int(np.count_nonzero(keep))
+        for key in ("intact", "appended"):  # (what older versions kept)
+            build.pop(key, None)
         if pairs:
             bonded = (_NO_INDEX, _NO_INDEX, _NO_FLAG) if bonds is None else (
-                bonds.i, bonds.j, intact)
+                bonds.i, bonds.j, bonds.intact)
+            mask = {}
             if self.periodic:
                 cell = view.cell
                 check_width(cell, 2 * float(p.radius.max()) + self.skin, "NeighbourSearch")
-                new, image, source, build["capacity"] = build_periodic_pairs(
+                new, image, bond, source, build["capacity"] = build_periodic_pairs(
                     p.position, p.radius, self.skin, cell.matrix[0], cell.periodic[0], *bonded,
                     contacts.i, contacts.j, build["capacity"])
-                _carry(contacts, source, i=new[:, 0], j=new[:, 1], image=image)
+                mask["image"] = image
                 build["cell"] = cell.matrix[0].copy()
             else:
-                new, source, build["capacity"] = build_pairs(
+                new, bond, source, build["capacity"] = build_pairs(
                     p.position, p.radius, self.skin, *bonded, contacts.i, contacts.j,
                     build["capacity"])
-                _carry(contacts, source, i=new[:, 0], j=new[:, 1])
+            if self.masks:
+                mask["bond"] = bond
+            _carry(contacts, source, i=new[:, 0], j=new[:, 1], **mask)
             build.update(position=p.position.copy(), radius=p.radius.copy(),
-                         pair_count=build["pair_count"] + 1)
-        build["intact"] = None if intact is None else intact.copy()
+                         pair_count=build["pair_count"] + 1, bonds=self._bond_count(view))
         if wall_list:
             table = view.wall_contacts.table
             new, source = build_wall_pairs(p.position, p.radius, walls.point, walls.normal,
@@ -297,6 +278,5 @@ class NeighbourSearch(System):
                          mesh_position=p.position.copy(), mesh_count=build["mesh_count"] + 1)
         if triangles is None:
             build.update(mesh_vertices=None, mesh_position=None)
-        if pairs or wall_list or mesh_list:
-            build["count"] += 1
+        build["count"] += 1
         contacts.build = build

@@ -152,14 +152,18 @@ def contact_pair(n, overlap, v_rel, w_i, w_j, lever_i, lever_j, m_eff, r_eff, sp
 
 
 @numba.njit(cache=True)
-def particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, image, matrix,
-                      cell_velocity, spring, overlap, pair_force, force, torque, dt, kind, k_n,
-                      k_t, damping, friction, rolling):
+def particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, bond, intact,
+                      image, matrix, cell_velocity, spring, overlap, pair_force, force, torque,
+                      dt, kind, k_n, k_t, damping, friction, rolling):
     """All particle-particle contacts of the list; loads added to the particles.
 
     position, velocity, angular_velocity : (n, 3) float64 [m, m/s, rad/s]
     radius, mass : (n,) float64 [m, kg]
     i, j : (nc,) int64 pairs
+    bond, intact : (nc,) int64 the bond joining each pair (-1: none) and
+        (nb,) bool the bonds' intact flags: a pair whose bond is intact is
+        masked (no force; its overlap, spring and force are 0); (0,) both:
+        no pair is masked
     image : (nc, 3) int64, or (0, 3) outside a periodic cell: particle j is
         taken at its image x_j + H image, moving at v_j + Hdot image
         (matrix (3, 3) [m] H and cell_velocity (3, 3) [m/s] Hdot of the
@@ -178,7 +182,13 @@ def particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, 
     scratch = np.empty((4, 3))
     vq = np.empty(3)
     periodic = image.shape[0] > 0
+    masked = bond.shape[0] > 0
     for c in range(i.shape[0]):
+        if masked and bond[c] >= 0 and intact[bond[c]]:
+            overlap[c] = 0.0
+            spring[c] = 0.0
+            pair_force[c] = 0.0
+            continue
         p, q = i[c], j[c]
         d2 = 0.0
         for d in range(3):
@@ -274,14 +284,14 @@ def wall_contacts(position, velocity, angular_velocity, radius, mass, point, nor
 
 @numba.njit(cache=True)
 def contact_step(step, time, dt, last_dt, position, velocity, angular_velocity, radius, mass, i,
-                 j, image, matrix, cell_velocity, spring, overlap, pair_force, force, torque,
+                 j, bond, intact, image, matrix, cell_velocity, spring, overlap, pair_force, force, torque,
                  walls, point, normal, wall_velocity, wall, particle, wall_spring, wall_overlap,
                  wall_pair_force, wall_force, kind, k_n, k_t, damping, friction, rolling):
     """The compiled step of ContactForce without meshes: :func:`particle_contacts`,
     then with ``walls`` :func:`wall_contacts` (the arguments of both, in order)."""
-    particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, image, matrix,
-                      cell_velocity, spring, overlap, pair_force, force, torque, last_dt, kind,
-                      k_n, k_t, damping, friction, rolling)
+    particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, bond, intact,
+                      image, matrix, cell_velocity, spring, overlap, pair_force, force, torque,
+                      last_dt, kind, k_n, k_t, damping, friction, rolling)
     if walls:
         wall_contacts(position, velocity, angular_velocity, radius, mass, point, normal,
                       wall_velocity, wall, particle, wall_spring, wall_overlap, wall_pair_force,

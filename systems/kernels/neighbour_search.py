@@ -216,50 +216,58 @@ def _match(new, old_first, old_second):
 
 @numba.njit(cache=True)
 def bonded_partners(n, bond_i, bond_j, intact):
-    """The intact bonds as lists of the higher particle index per lower one
-    (CSR): particle p's partners are partner[head[p]:head[p + 1]]."""
+    """The bonds as lists of the higher particle index per lower one (CSR):
+    particle p's partners are partner[head[p]:head[p + 1]], joined by the
+    bonds bond[head[p]:head[p + 1]]; of several bonds joining one pair the
+    intact ones come last (so a mark written in this order keeps one)."""
     head = np.zeros(n + 1, dtype=np.int64)
     for b in range(bond_i.shape[0]):
-        if intact[b]:
-            head[min(bond_i[b], bond_j[b]) + 1] += 1
+        head[min(bond_i[b], bond_j[b]) + 1] += 1
     for p in range(n):
         head[p + 1] += head[p]
     partner = np.empty(head[n], dtype=np.int64)
+    bond = np.empty(head[n], dtype=np.int64)
     fill = head[:-1].copy()
-    for b in range(bond_i.shape[0]):
-        if intact[b]:
-            lo = min(bond_i[b], bond_j[b])
-            partner[fill[lo]] = max(bond_i[b], bond_j[b])
-            fill[lo] += 1
-    return head, partner
+    for sweep in range(2):  # the broken bonds, then the intact ones
+        for b in range(bond_i.shape[0]):
+            if intact[b] == (sweep == 1):
+                lo = min(bond_i[b], bond_j[b])
+                partner[fill[lo]] = max(bond_i[b], bond_j[b])
+                bond[fill[lo]] = b
+                fill[lo] += 1
+    return head, partner, bond
 
 
 @numba.njit(cache=True)
 def build_pairs(position, radius, skin, bond_i, bond_j, intact, old_i, old_j, capacity):
     """The Verlet list of particle pairs in one pass: every pair p < q with
-    surface gap |x_q - x_p| - r_p - r_q <= skin [m] that no intact bond joins,
-    in lexicographic order, and for each the row of the old list
-    (old_i, old_j) holding the same pair (-1 for a new pair), whose history
-    the caller carries over.
+    surface gap |x_q - x_p| - r_p - r_q <= skin [m], in lexicographic order,
+    for each the bond joining it (-1: none; an intact one where several
+    do), by which ContactForce masks the pairs of intact bonds, and the row
+    of the old list (old_i, old_j) holding the same pair (-1 for a new
+    pair), whose history the caller carries over.
 
     position (n, 3), radius (n,) float64; bond_i, bond_j (nb,) int64 and
-    intact (nb,) bool: the bonds whose intact pairs are left out (empty
-    arrays: none); old_i, old_j (no,) int64, in any order (duplicates: the
-    first row counts); capacity: the initial size of the pair buffer, grown
-    here when full.
+    intact (nb,) bool: the bonds (empty arrays: none); old_i, old_j (no,)
+    int64, in any order (duplicates: the first row counts); capacity: the
+    initial size of the pair buffer, grown here when full.
 
-    Returns (pairs (m, 2) int64, source (m,) int64, capacity used).
+    Returns (pairs (m, 2) int64, bond (m,) int64, source (m,) int64,
+    capacity used).
     """
     n = position.shape[0]
-    out = np.empty((max(capacity, 16), 2), dtype=np.int64)
+    out = np.empty((max(capacity, 16), 3), dtype=np.int64)  # p, q, bond
     count = 0
     if n >= 2:
         order, start, cell_of, dims, origin, cell = _counting_grid(position, radius, skin)
-        head, partner = bonded_partners(n, bond_i, bond_j, intact)
-        mark = np.full(n, -1, dtype=np.int64)  # mark[q] == p: p and q are bonded
+        head, partner, joins = bonded_partners(n, bond_i, bond_j, intact)
+        mark = np.full(n, -1, dtype=np.int64)  # mark[q] == p: bond[q] joins p and q
+        bond = np.empty(n, dtype=np.int64)
+        scratch = np.empty(3, dtype=np.int64)
         for p in range(n):
             for s in range(head[p], head[p + 1]):
                 mark[partner[s]] = p
+                bond[partner[s]] = joins[s]
             first = count
             x0 = max(cell_of[0, p] - 1, 0)
             x1 = min(cell_of[0, p] + 1, dims[0] - 1)
@@ -275,7 +283,7 @@ def build_pairs(position, radius, skin, bond_i, bond_j, intact, old_i, old_j, ca
                     row = dims[0] * (y + dims[1] * z)
                     for s in range(start[row + x0], start[row + x1 + 1]):
                         q = order[s]
-                        if q <= p or mark[q] == p:
+                        if q <= p:
                             continue
                         d2 = 0.0
                         for d in range(3):
@@ -288,23 +296,38 @@ def build_pairs(position, radius, skin, bond_i, bond_j, intact, old_i, old_j, ca
                             continue
                         if np.sqrt(d2) - radius[p] - radius[q] <= skin:
                             if count == out.shape[0]:
-                                grown = np.empty((2 * count + 16, 2), dtype=np.int64)
-                                grown[:count] = out[:count]
-                                out = grown
+                                out = grown(out, count)
                             out[count, 0] = p
                             out[count, 1] = q
+                            out[count, 2] = bond[q] if mark[q] == p else -1
                             count += 1
-            # this particle's partners in increasing order (insertion sort:
-            # a handful of them)
-            for k in range(first + 1, count):
-                q = out[k, 1]
-                m = k - 1
-                while m >= first and out[m, 1] > q:
-                    out[m + 1, 1] = out[m, 1]
-                    m -= 1
-                out[m + 1, 1] = q
-    pairs = out[:count].copy()
-    return pairs, _match(pairs, old_i, old_j), out.shape[0]
+            sort_rows(out, first, count, scratch)
+    pairs = out[:count, :2].copy()
+    return pairs, out[:count, 2].copy(), _match(pairs, old_i, old_j), out.shape[0]
+
+
+@numba.njit(cache=True)
+def grown(out, count):
+    """``out`` (rows, c) with twice the rows (plus 16), its first ``count`` kept."""
+    grown = np.empty((2 * count + 16, out.shape[1]), dtype=out.dtype)
+    grown[:count] = out[:count]
+    return grown
+
+
+@numba.njit(cache=True)
+def sort_rows(out, first, count, row):
+    """Rows first..count-1 of ``out`` (one particle's partners, a handful)
+    in increasing order of column 1, whole rows moved (insertion sort;
+    ``row`` (out.shape[1],) scratch)."""
+    for k in range(first + 1, count):
+        m = k - 1
+        while m >= first and out[m, 1] > out[k, 1]:
+            m -= 1
+        if m + 1 < k:
+            row[:] = out[k]
+            for t in range(k, m + 1, -1):
+                out[t] = out[t - 1]
+            out[m + 1] = row
 
 
 @numba.njit(cache=True)
@@ -333,25 +356,6 @@ def build_wall_pairs(position, radius, point, normal, skin, old_wall, old_partic
                 out[count, 1] = p
                 count += 1
     return out, _match(out, old_wall, old_particle)
-
-
-@numba.njit(cache=True)
-def unlisted(first, second, add_first, add_second):
-    """Which pairs (add_first[k], add_second[k]) are neither in the list
-    (first, second) nor repeats of an earlier k: (k,) bool."""
-    keep = np.ones(add_first.shape[0], dtype=np.bool_)
-    for k in range(add_first.shape[0]):
-        a, b = add_first[k], add_second[k]
-        for t in range(k):
-            if keep[t] and add_first[t] == a and add_second[t] == b:
-                keep[k] = False
-                break
-        if keep[k]:
-            for r in range(first.shape[0]):
-                if first[r] == a and second[r] == b:
-                    keep[k] = False
-                    break
-    return keep
 
 
 @numba.njit(cache=True)
@@ -533,19 +537,16 @@ def mesh_approach(position, reference, vertices, vertex_reference):
 
 
 @numba.njit(cache=True)
-def search_check(step, time, dt, last_dt, skin, radius, last_radius, intact, was, position,
-                 last_position, walls, normal, last_normal, point, last_point, wall_position):
+def search_check(step, time, dt, last_dt, skin, radius, last_radius, position, last_position,
+                 walls, normal, last_normal, point, last_point, wall_position):
     """The compiled step of NeighbourSearch: -1 where its run() would change
     nothing (the lists still hold every pair within reach), else 0: the
-    step needs its Python run() (a rebuild, or bonds broke and their pairs
-    join the list). The same tests, through the same functions, as run():
-    the radii and the intact flags as at the last build (``intact`` and
-    ``was`` both (0,): no bonds), the packing moved apart by at most half the skin, and with
-    ``walls`` the walls' normals unchanged and no particle closer to a wall
-    than the skin by more than the skin."""
+    step needs its Python run() (a rebuild). The same tests, through the
+    same functions, as run(): the radii as at the last build, the packing
+    moved apart by at most half the skin, and with ``walls`` the walls'
+    normals unchanged and no particle closer to a wall than the skin by
+    more than the skin."""
     if not same(last_radius, radius):
-        return 0
-    if not same(was, intact):
         return 0
     if displacement_spread(position, last_position) > 0.5 * skin:
         return 0

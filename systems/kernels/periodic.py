@@ -11,7 +11,8 @@ import numpy as np
 
 from viscobond.systems.kernels.bond_kinematics import image_of
 from viscobond.systems.kernels.leapfrog import leapfrog_step
-from viscobond.systems.kernels.neighbour_search import _match, bonded_partners, cell_order
+from viscobond.systems.kernels.neighbour_search import (_match, bonded_partners, cell_order,
+                                                        grown, sort_rows)
 from viscobond.systems.kernels.vector import add, row, sub
 
 
@@ -190,31 +191,12 @@ def _reduced_grid(position, radius, skin, matrix, periodic):
 
 
 @numba.njit(cache=True)
-def _sort_partners(out, img, first, count):
-    """Rows first..count of (out, img), one particle's partners, in
-    increasing order of the partner (insertion sort: a handful of them)."""
-    for a in range(first + 1, count):
-        q = out[a, 1]
-        i0, i1, i2 = img[a, 0], img[a, 1], img[a, 2]
-        m = a - 1
-        while m >= first and out[m, 1] > q:
-            out[m + 1, 1] = out[m, 1]
-            for d in range(3):
-                img[m + 1, d] = img[m, d]
-            m -= 1
-        out[m + 1, 1] = q
-        img[m + 1, 0] = i0
-        img[m + 1, 1] = i1
-        img[m + 1, 2] = i2
-
-
-@numba.njit(cache=True)
 def build_periodic_pairs(position, radius, skin, matrix, periodic, bond_i, bond_j, intact,
                          old_i, old_j, capacity):
     """The Verlet list of :func:`systems.kernels.neighbour_search.build_pairs`
     in a periodic cell: every pair p < q with an image gap
     |x_q + H k - x_p| - r_p - r_q <= skin [m] (k integer, 0 along the axes
-    not ``periodic``) that no intact bond joins, and its image k.
+    not ``periodic``), its image k and the bond joining it (-1: none).
 
     The particles are wrapped into the cell in reduced coordinates s = H^-1 x
     (s_d - floor(s_d) along a periodic axis) and binned into a grid of cells
@@ -228,23 +210,25 @@ def build_periodic_pairs(position, radius, skin, matrix, periodic, bond_i, bond_
     bool; bond_i, bond_j (nb,) int64, intact (nb,) bool; old_i, old_j (no,)
     int64; capacity: the initial size of the buffer.
 
-    Returns (pairs (m, 2) int64, image (m, 3) int64, source (m,) int64,
-    capacity used).
+    Returns (pairs (m, 2) int64, image (m, 3) int64, bond (m,) int64,
+    source (m,) int64, capacity used).
     """
     n = position.shape[0]
-    out = np.empty((max(capacity, 16), 2), dtype=np.int64)
-    img = np.empty((out.shape[0], 3), dtype=np.int64)
+    out = np.empty((max(capacity, 16), 6), dtype=np.int64)  # p, q, bond, image
     count = 0
     if n >= 2:
         k, cell_of, dims, start, order = _reduced_grid(position, radius, skin, matrix,
                                                        periodic)
-        head, partner = bonded_partners(n, bond_i, bond_j, intact)
-        mark = np.full(n, -1, dtype=np.int64)
+        head, partner, joins = bonded_partners(n, bond_i, bond_j, intact)
+        mark = np.full(n, -1, dtype=np.int64)  # mark[q] == p: bond[q] joins p and q
+        bond = np.empty(n, dtype=np.int64)
         cc = np.empty(3, dtype=np.int64)
         sh = np.empty(3, dtype=np.int64)
+        scratch = np.empty(6, dtype=np.int64)
         for p in range(n):
             for t in range(head[p], head[p + 1]):
                 mark[partner[t]] = p
+                bond[partner[t]] = joins[t]
             first = count
             for oz in range(-1, 2):
                 for oy in range(-1, 2):
@@ -270,7 +254,7 @@ def build_periodic_pairs(position, radius, skin, matrix, periodic, bond_i, bond_
                         cell = cc[0] + dims[0] * (cc[1] + dims[1] * cc[2])
                         for t in range(start[cell], start[cell + 1]):
                             q = order[t]
-                            if q <= p or mark[q] == p:
+                            if q <= p:
                                 continue
                             # the image of the unwrapped positions
                             k0 = sh[0] - k[q, 0] + k[p, 0]
@@ -283,21 +267,18 @@ def build_periodic_pairs(position, radius, skin, matrix, periodic, bond_i, bond_
                                 d2 += e * e
                             if np.sqrt(d2) - radius[p] - radius[q] <= skin:
                                 if count == out.shape[0]:
-                                    grown = np.empty((2 * count + 16, 2), dtype=np.int64)
-                                    grown[:count] = out[:count]
-                                    out = grown
-                                    gi = np.empty((2 * count + 16, 3), dtype=np.int64)
-                                    gi[:count] = img[:count]
-                                    img = gi
+                                    out = grown(out, count)
                                 out[count, 0] = p
                                 out[count, 1] = q
-                                img[count, 0] = k0
-                                img[count, 1] = k1
-                                img[count, 2] = k2
+                                out[count, 2] = bond[q] if mark[q] == p else -1
+                                out[count, 3] = k0
+                                out[count, 4] = k1
+                                out[count, 5] = k2
                                 count += 1
-            _sort_partners(out, img, first, count)
-    pairs = out[:count].copy()
-    return pairs, img[:count].copy(), _match(pairs, old_i, old_j), out.shape[0]
+            sort_rows(out, first, count, scratch)
+    pairs = out[:count, :2].copy()
+    return (pairs, out[:count, 3:].copy(), out[:count, 2].copy(), _match(pairs, old_i, old_j),
+            out.shape[0])
 
 
 def pairs_within_gap_periodic(position, radius, tolerance, matrix, periodic):
@@ -305,7 +286,7 @@ def pairs_within_gap_periodic(position, radius, tolerance, matrix, periodic):
     ``tolerance`` [m] in the cell (matrix (3, 3), periodic (3,) bool), and
     their images: ((m, 2) int64 sorted, (m, 3) int64)."""
     empty = np.empty(0, dtype=np.int64)
-    pairs, image, _, _ = build_periodic_pairs(
+    pairs, image, _, _, _ = build_periodic_pairs(
         np.ascontiguousarray(position, dtype=np.float64),
         np.ascontiguousarray(radius, dtype=np.float64), float(tolerance),
         np.ascontiguousarray(matrix, dtype=np.float64), np.asarray(periodic, dtype=np.bool_),

@@ -490,19 +490,19 @@ def test_run_refuses_bools_for_steps_and_dt(kwargs):
         chain(4).run(**kwargs)
 
 
-def test_the_engines_unvalidated_append_equals_add_for_valid_rows():
-    """Table.append (the NeighbourSearch's per-step path for broken bonds'
-    pairs) stores what add stores for valid values: the same columns, the
+def test_the_engines_unvalidated_refill_equals_replace_for_valid_rows():
+    """Table.refill (the NeighbourSearch's path for its rebuilt lists)
+    stores what replace stores for valid values: the same columns, the
     defaults, a lazy column taken in, the version bumped."""
-    rows = dict(i=np.array([0, 2]), j=np.array([1, 3]))
-    added, appended = Contacts(), Contacts()
-    for table in (added, appended):
+    rows = dict(i=np.array([0, 2]), j=np.array([1, 3]), bond=np.array([-1, 4]))
+    replaced, refilled = Contacts(), Contacts()
+    for table in (replaced, refilled):
         table.add(i=[4], j=[5])
-    added.add(**rows, image=np.array([[1, 0, 0], [0, 0, 0]]))
-    version = appended.version
-    assert appended.append(**rows, image=np.array([[1, 0, 0], [0, 0, 0]])) == range(1, 3)
-    assert appended.version == version + 1
-    assert added._data.keys() == appended._data.keys()
-    for name, a in added._data.items():
-        np.testing.assert_array_equal(a, appended._data[name], err_msg=name)
-        assert a.dtype == appended._data[name].dtype
+    replaced.replace(**rows, image=np.array([[1, 0, 0], [0, 0, 0]]))
+    version = refilled.version
+    assert refilled.refill(**rows, image=np.array([[1, 0, 0], [0, 0, 0]])) == range(0, 2)
+    assert refilled.version > version
+    assert replaced._data.keys() == refilled._data.keys()
+    for name, a in replaced._data.items():
+        np.testing.assert_array_equal(a, refilled._data[name], err_msg=name)
+        assert a.dtype == refilled._data[name].dtype

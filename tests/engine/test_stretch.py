@@ -191,10 +191,11 @@ def impact():
 
 def test_the_impact_scene_bit_for_bit():
     """Contacts, breakage and neighbour-list rebuilds: the NeighbourSearch's
-    compiled check hands the steps with work (a rebuild, broken bonds'
-    pairs to add) to its Python run(), the rest of such a step runs from
-    Python, and the steps between run in stretches: the same bits as every
-    step from Python, contacts and their springs included."""
+    compiled check hands the steps that rebuild a list to its Python run(),
+    the rest of such a step runs from Python, and the steps between run in
+    stretches: the same bits as every step from Python, contacts and their
+    springs included. Bonds breaking cost no Python step (their pairs are
+    listed, masked while the bond held)."""
     (fast, _), (slow, _) = both(impact, 700, 3.32e-7)
     assert_same(state(fast), state(slow))
     assert len(fast.contacts) and len(fast.tables["wall_contacts"])
@@ -203,6 +204,7 @@ def test_the_impact_scene_bit_for_bit():
     assert not fast.bonds.intact.all()
     counts = fast.run_counts
     assert counts["stretches"] > 0 and 0 < counts["python_steps"] < counts["compiled_steps"]
+    assert counts["python_steps"] == fast.contacts.build["count"]  # the builds, no more
     assert slow.run_counts["stretches"] == 0
 
 

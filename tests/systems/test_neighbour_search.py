@@ -6,14 +6,15 @@ from hypothesis import strategies as st
 
 from viscobond.components import Bonds, Particles, Walls
 from viscobond.engine import Scene, System, default_pipeline
-from viscobond.systems import Leapfrog, NeighbourSearch
+from viscobond.systems import ContactForce, Leapfrog, NeighbourSearch
 from viscobond.systems.contact_laws import HertzMindlin
 from viscobond.systems.kernels.neighbour_search import build_pairs
 
 
 class Consumer(System):
     """Reads the lists (so the on-demand search runs) and checks the Verlet
-    guarantee each step: every touching pair is listed."""
+    guarantee each step: every touching pair is listed (``bonded``: pairs
+    it need not find listed)."""
 
     requires = ("particles",)
     reads = ("contacts.i", "contacts.j", "particles.position", "particles.radius")
@@ -21,6 +22,7 @@ class Consumer(System):
     def __init__(self):
         super().__init__()
         self.misses = 0
+        self.bonded = set()
 
     def run(self, view):
         listed = set(zip(view.contacts.i.tolist(), view.contacts.j.tolist()))
@@ -57,16 +59,29 @@ def bonded_pairs(scene):
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 150), skin=st.floats(1e-5, 1e-3),
        bonded=st.booleans())
 def test_list_equals_brute_force(seed, n, skin, bonded):
+    """Every pair within the skin, bonded or not, sorted, each bonded one
+    with the bond that joins it."""
     scene = scene_of(seed, n, skin, bonded)
-    consumer = Consumer()
-    consumer.bonded = bonded_pairs(scene)
-    scene.pipeline = [NeighbourSearch(skin), consumer]
+    scene.pipeline = [NeighbourSearch(skin), Consumer()]
     scene.run(steps=1, dt=1.0)
     c = scene.contacts
     got = set(zip(c.i.tolist(), c.j.tolist()))
     p = scene.particles
-    assert got == brute_force(p.position, p.radius, skin) - consumer.bonded
+    assert got == brute_force(p.position, p.radius, skin)
     assert np.all(np.diff(c.i * n + c.j) > 0)  # sorted, no duplicates
+    assert_bonds_named(scene)
+
+
+def assert_bonds_named(scene):
+    """Each listed pair's ``bond`` joins it; -1 exactly for the pairs no bond joins."""
+    c, pairs = scene.contacts, bonded_pairs(scene)
+    bond = c.bond
+    for i, j, k in zip(c.i.tolist(), c.j.tolist(), bond.tolist()):
+        if k < 0:
+            assert (i, j) not in pairs
+        else:
+            b = scene.bonds
+            assert (min(b.i[k], b.j[k]), max(b.i[k], b.j[k])) == (i, j)
 
 
 @settings(max_examples=10, deadline=None)
@@ -75,7 +90,6 @@ def test_list_follows_particles_across_cells_and_grows(seed):
     skin = 2e-4
     scene = scene_of(seed, 120, skin, bonded=True, speed=2.0)
     consumer = Consumer()
-    consumer.bonded = bonded_pairs(scene)
     scene.pipeline = [NeighbourSearch(skin), consumer, Leapfrog()]
     p, start = scene.particles, scene.particles.position.copy()
     scene.run(steps=100, dt=2e-5)  # the fastest move several 2.2 mm cells
@@ -85,7 +99,8 @@ def test_list_follows_particles_across_cells_and_grows(seed):
     assert consumer.misses == 0
     c = scene.contacts
     got = set(zip(c.i.tolist(), c.j.tolist()))
-    assert got == brute_force(build["position"], p.radius, skin) - consumer.bonded
+    assert got == brute_force(build["position"], p.radius, skin)
+    assert_bonds_named(scene)
     # squeeze everything into a tenth of the box: far more pairs than the buffer had
     capacity = build["capacity"]
     p.position = p.position * 0.1
@@ -93,19 +108,20 @@ def test_list_follows_particles_across_cells_and_grows(seed):
     scene.run(steps=1, dt=2e-5)
     c = scene.contacts
     got = set(zip(c.i.tolist(), c.j.tolist()))
-    assert len(got) + len(consumer.bonded) > capacity
-    assert got == brute_force(p.position, p.radius, skin) - consumer.bonded
+    assert len(got) > capacity
+    assert got == brute_force(p.position, p.radius, skin)
+    assert_bonds_named(scene)
 
 
-def test_include_bonded_keeps_bonded_pairs():
+def test_include_bonded_lists_bonded_pairs_unmasked():
     scene = scene_of(3, 60, 1e-4, bonded=True)
     scene.pipeline = [NeighbourSearch(1e-4, include_bonded=True), Consumer()]
-    scene.pipeline[1].bonded = set()
     scene.run(steps=1, dt=1.0)
     c = scene.contacts
     p = scene.particles
-    assert len(bonded_pairs(scene)) > 0
+    assert len(bonded_pairs(scene) & set(zip(c.i.tolist(), c.j.tolist()))) > 0
     assert set(zip(c.i.tolist(), c.j.tolist())) == brute_force(p.position, p.radius, 1e-4)
+    np.testing.assert_array_equal(c.bond, -1)  # no pair masked
 
 
 def test_search_without_a_reader_is_dropped():
@@ -121,11 +137,12 @@ def test_search_without_a_reader_is_dropped():
 
 class Checker(System):
     """Checks the Verlet guarantees each step against brute force: every
-    touching unbonded pair and every particle touching a wall is listed, no
-    intact bonded pair is, and no pair is listed twice."""
+    touching pair and every particle touching a wall is listed, no pair
+    twice, and each listed pair's ``bond`` joins it (-1: no bond does)."""
 
     requires = ("particles",)
-    reads = ("contacts.i", "contacts.j", "particles.position", "particles.radius",
+    reads = ("contacts.i", "contacts.j", "contacts.bond", "particles.position",
+             "particles.radius",
              "bonds.i", "bonds.j", "bonds.intact", "walls.point", "walls.normal",
              "wall_contacts.wall", "wall_contacts.particle")
 
@@ -138,11 +155,12 @@ class Checker(System):
         rows = list(zip(view.contacts.i.tolist(), view.contacts.j.tolist()))
         listed = set(rows)
         assert len(listed) == len(rows)
-        intact = set(zip(np.minimum(b.i, b.j)[b.intact].tolist(),
-                         np.maximum(b.i, b.j)[b.intact].tolist()))
+        lo, hi = np.minimum(b.i, b.j), np.maximum(b.i, b.j)
+        bonded = set(zip(lo.tolist(), hi.tolist()))
         touching = brute_force(p.position, p.radius, 0.0)
-        assert touching - intact <= listed
-        assert not listed & intact
+        assert touching <= listed
+        for (i, j), k in zip(rows, view.contacts.bond.tolist()):
+            assert (i, j) not in bonded if k < 0 else (lo[k], hi[k]) == (i, j)
         gap = np.einsum("wpk,wk->wp", p.position[None] - w.point[:, None], w.normal) - p.radius
         on_wall = set(zip(*(a.tolist() for a in np.nonzero(gap < 0))))
         assert on_wall <= set(zip(view.wall_contacts.wall.tolist(),
@@ -159,10 +177,11 @@ def bonded_scene(seed, n, skin, walls=True):
     return scene
 
 
-def test_broken_bond_pair_is_listed_the_next_step_and_pushes():
-    """Two overlapping bonded spheres shearing: the bond breaks in shear; the
-    very next step the pair is in the list, appended without a rebuild, and
-    its contact force pushes the spheres apart."""
+def test_bonded_pair_is_masked_until_its_bond_breaks_then_pushes():
+    """Two overlapping bonded spheres shearing: their pair is listed with
+    its bond and gets no contact force while the bond holds; the bond
+    breaks in shear, and the very next step the same row, without a
+    rebuild, pushes the spheres apart."""
     r = 1e-3
     p = Particles()
     p.add(position=[[0, 0, 0], [2 * r - 2e-5, 0, 0]], radius=r, density=2500.0,
@@ -174,45 +193,52 @@ def test_broken_bond_pair_is_listed_the_next_step_and_pushes():
     for step in range(20):
         scene.run(steps=1, dt=1e-7)
         c = scene.contacts
+        assert (c.i.tolist(), c.j.tolist(), c.bond.tolist()) == ([0], [1], [0])
+        # masked (ContactForce runs before the bond breaks within a step)
+        np.testing.assert_array_equal(c.force, 0.0)
+        np.testing.assert_array_equal(c.spring, 0.0)
+        assert c.overlap[0] == 0.0
         if not scene.bonds.intact[0]:
             break
-        assert len(c) == 0  # bonded: no contact
     else:
         raise AssertionError("the bond did not break")
-    assert len(c) == 0  # it broke after the search of this step
     scene.run(steps=1, dt=1e-7)
     assert (c.i.tolist(), c.j.tolist()) == ([0], [1])
     assert c.overlap[0] > 0
     assert c.force[0] @ [1, 0, 0] < 0  # on sphere 0, away from sphere 1
     assert np.linalg.norm(scene.particles.force[1]) > 0
-    assert c.build["pair_count"] == 1 and c.build["appended"] == 1
+    assert c.build["pair_count"] == 1
 
 
-def test_breaking_bonds_are_appended_without_rebuilds():
+def test_breaking_bonds_rebuild_nothing_and_a_bond_intact_again_is_masked_again():
     scene = bonded_scene(4, 80, 2e-4, walls=False)
-    scene.pipeline = [NeighbourSearch(2e-4), Consumer()]
-    scene.pipeline[1].bonded = set()
-    scene.run(steps=1, dt=1.0)
+    consumer = Consumer()
+    scene.pipeline = [NeighbourSearch(2e-4), consumer,
+                      ContactForce(HertzMindlin(1e8, 0.3))]
+    scene.run(steps=1, dt=1e-9)
     b, c = scene.bonds, scene.contacts
     assert len(b) > 10
-    before = set(zip(c.i.tolist(), c.j.tolist()))
+    before = (c.i.copy(), c.j.copy(), c.bond.copy())
+    masked = np.flatnonzero(c.bond >= 0)
+    np.testing.assert_array_equal(c.force[masked], 0.0)
     gone = [3, 7, 8]
     b.intact[gone] = False  # as BondBreakage does, in place
-    scene.run(steps=1, dt=1.0)
-    pairs = {(min(b.i[k], b.j[k]), max(b.i[k], b.j[k])) for k in gone}
-    got = set(zip(c.i.tolist(), c.j.tolist()))
-    assert got == before | pairs
-    assert c.build["pair_count"] == 1 and c.build["appended"] == 3
-    np.testing.assert_array_equal(c.spring[-3:], 0.0)
-    # a bond intact again must leave the list: a full rebuild
+    scene.run(steps=1, dt=1e-9)
+    for a, z in zip(before, (c.i, c.j, c.bond)):
+        np.testing.assert_array_equal(a, z)  # the same list: no rebuild
+    assert c.build["pair_count"] == 1 and c.build["count"] == 1
+    rows = np.flatnonzero(np.isin(c.bond, gone))
+    assert len(rows) == 3
+    assert np.all(c.overlap[rows] != 0.0)  # contacts now (touching or not)
+    still = np.setdiff1d(masked, rows)
+    np.testing.assert_array_equal(c.force[still], 0.0)
+    # a bond intact again is masked again, still without a rebuild
     b.intact[7] = True
-    scene.run(steps=1, dt=1.0)
-    got = set(zip(c.i.tolist(), c.j.tolist()))
-    p = scene.particles
-    assert got == brute_force(p.position, p.radius, 2e-4) - {
-        (min(i, j), max(i, j)) for i, j, k in zip(b.i, b.j, b.intact) if k}
-    assert c.build["pair_count"] == 2
-    assert np.all(np.diff(c.i * len(p) + c.j) > 0)  # a build is sorted
+    scene.run(steps=1, dt=1e-9)
+    row = np.flatnonzero(c.bond == 7)
+    np.testing.assert_array_equal(c.force[row], 0.0)
+    assert c.overlap[row] == 0.0 and c.build["pair_count"] == 1
+    assert consumer.misses == 0
 
 
 @settings(max_examples=10, deadline=None)
@@ -221,7 +247,6 @@ def test_rigid_translation_rebuilds_no_pairs_and_equals_a_fresh_build(seed, skin
     scene = bonded_scene(seed, 100, skin, walls=False)
     scene.particles.velocity = [3.0, -2.0, 1.5]  # m/s: 3.9 mm in 50 steps
     scene.pipeline = [NeighbourSearch(skin), Consumer(), Leapfrog()]
-    scene.pipeline[1].bonded = bonded_pairs(scene)
     p, start = scene.particles, scene.particles.position.copy()
     scene.run(steps=50, dt=2e-5)
     c = scene.contacts
@@ -229,11 +254,11 @@ def test_rigid_translation_rebuilds_no_pairs_and_equals_a_fresh_build(seed, skin
     assert c.build["pair_count"] == 1 and c.build["count"] == 1
     assert scene.pipeline[1].misses == 0
     b = scene.bonds
-    fresh, _, _ = build_pairs(p.position, p.radius, skin, b.i, b.j, b.intact,
-                              np.empty(0, np.int64), np.empty(0, np.int64), 16)
+    fresh, bond, _, _ = build_pairs(p.position, p.radius, skin, b.i, b.j, b.intact,
+                                    np.empty(0, np.int64), np.empty(0, np.int64), 16)
     np.testing.assert_array_equal(np.stack([c.i, c.j], 1), fresh)
-    assert (set(zip(c.i.tolist(), c.j.tolist()))
-            == brute_force(p.position, p.radius, skin) - scene.pipeline[1].bonded)
+    np.testing.assert_array_equal(c.bond, bond)
+    assert set(zip(c.i.tolist(), c.j.tolist())) == brute_force(p.position, p.radius, skin)
     # relative motion of more than the skin: a rebuild
     p.position[0] += 2 * skin
     scene.run(steps=1, dt=1e-5)
@@ -276,8 +301,8 @@ def test_walls_follow_motion_towards_them_only():
 def test_lists_are_supersets_of_the_touching_pairs_under_random_motion(seed, n, skin, steps):
     """Random common translations (many skins), random relative jitter
     (sometimes beyond half the skin), random breaks (and a restored bond),
-    walls moving: every touching pair is listed at every step, no intact
-    bonded pair ever is (Checker)."""
+    walls moving: every touching pair is listed at every step, each with
+    the bond that joins it (Checker)."""
     rng = np.random.default_rng(seed)
     scene = bonded_scene(seed, n, skin)
     scene.pipeline = [NeighbourSearch(skin), Checker()]
@@ -297,8 +322,7 @@ def test_lists_are_supersets_of_the_touching_pairs_under_random_motion(seed, n, 
 
 def test_history_is_carried_across_rebuilds():
     """Every column but i, j follows its pair across a pair rebuild and a
-    wall rebuild (also from a list with an appended row out of order); new
-    pairs start with no spring."""
+    wall rebuild; new pairs start with no spring."""
     skin = 1e-4
     p = Particles()
     r = 1e-3
@@ -313,11 +337,12 @@ def test_history_is_carried_across_rebuilds():
     scene.pipeline = [NeighbourSearch(skin), Checker()]
     scene.run(steps=1, dt=1.0)
     c, wc = scene.contacts, scene.wall_contacts
-    assert list(zip(c.i.tolist(), c.j.tolist())) == [(0, 1), (4, 5)]
+    assert list(zip(c.i.tolist(), c.j.tolist(), c.bond.tolist())) == [(0, 1, -1), (2, 3, 0),
+                                                                      (4, 5, -1)]
     assert list(zip(wc.wall.tolist(), wc.particle.tolist())) == [(0, 0), (0, 1)]
     scene.bonds.intact[0] = False
     scene.run(steps=1, dt=1.0)
-    assert list(zip(c.i.tolist(), c.j.tolist())) == [(0, 1), (4, 5), (2, 3)]  # appended
+    assert list(zip(c.i.tolist(), c.j.tolist())) == [(0, 1), (2, 3), (4, 5)]  # unchanged
     spring = {(0, 1): [1.0, 2.0, 3.0], (4, 5): [4.0, 5.0, 6.0], (2, 3): [-7.0, 8.0, -9.0]}
     for k, pair in enumerate(zip(c.i.tolist(), c.j.tolist())):
         c.spring[k] = spring[pair]
@@ -333,8 +358,9 @@ def test_history_is_carried_across_rebuilds():
     assert c.build["pair_count"] == 2 and c.build["wall_count"] == 2
     assert list(zip(c.i.tolist(), c.j.tolist())) == [(0, 1), (0, 6), (2, 3)]
     np.testing.assert_array_equal(c.spring, [spring[(0, 1)], [0, 0, 0], spring[(2, 3)]])
-    np.testing.assert_array_equal(c.overlap[[0, 2]], [0.0, 0.2])
-    np.testing.assert_array_equal(c.force[[0, 2]], [[0, 0, 0], [2, -2, 4]])
+    np.testing.assert_array_equal(c.overlap[[0, 2]], [0.0, 0.1])
+    np.testing.assert_array_equal(c.force[[0, 2]], [[0, 0, 0], [1, -1, 2]])
+    np.testing.assert_array_equal(c.bond, [-1, -1, 0])
     assert np.isnan(c.overlap[1])  # no value until a ContactForce writes one
     assert list(zip(wc.wall.tolist(), wc.particle.tolist())) == [(0, 0), (0, 1), (0, 6)]
     np.testing.assert_array_equal(wc.spring, [[0.5, 0, 0], [0, 0.25, 0], [0, 0, 0]])

@@ -234,7 +234,7 @@ def test_the_pair_list_of_a_deforming_cell_misses_no_contact():
     assert 1 < lazy.contacts.build["pair_count"] < eager.contacts.build["pair_count"]
 
 
-def test_a_bond_broken_across_the_boundary_joins_the_contacts_with_its_image():
+def test_a_bond_broken_across_the_boundary_is_a_contact_at_its_image():
     cell = vb.Cell.box([L, 8 * D, 8 * D], periodic=(True, False, False))
     p = vb.Particles()
     p.add(position=[[L - 0.5 * D, 2 * D, 2 * D], [0.5 * D, 2 * D, 2 * D]], radius=R,
@@ -245,8 +245,9 @@ def test_a_bond_broken_across_the_boundary_joins_the_contacts_with_its_image():
     law = LinearSpringDashpot(normal_stiffness=1e4, tangential_stiffness=5e3)
     scene.pipeline = vb.default_pipeline(scene, contact=law)
     scene.run(steps=80, dt=1e-7)
-    assert not b.intact[0] and scene.contacts.build["pair_count"] == 1  # appended, not rebuilt
+    assert not b.intact[0] and scene.contacts.build["pair_count"] == 1  # unmasked, not rebuilt
     c = scene.contacts
     assert c.i.tolist() == [0] and c.j.tolist() == [1] and c.image.tolist() == [[1, 0, 0]]
+    assert c.bond.tolist() == [0]
     x = p.position - 1e-7 * p.velocity  # where the last ContactForce saw them
     assert c.overlap[0] == pytest.approx(2 * R - (x[1, 0] + L - x[0, 0]), rel=1e-9)
