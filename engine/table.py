@@ -319,11 +319,22 @@ class Table:
     def refill(self, **columns) -> range:
         """:meth:`replace` with the engine's own rows, of values already
         valid: arrays of the columns' dtypes and row shapes, one row per
-        entry (no validation; for the NeighbourSearch rebuilding its lists
-        during a run). Columns not given take their default; a lazy column
-        given is stored from here on."""
-        self._data = self._store()
-        return self._append(len(next(iter(columns.values()))), columns)
+        entry, taken as they are (no validation; copied only where not
+        contiguous; for the NeighbourSearch rebuilding its lists during a
+        run). Columns not
+        given take their default; a lazy column given is stored from here
+        on."""
+        n = len(next(iter(columns.values())))
+        store = _Store(self)
+        for c in self.schema:
+            if c.name in columns:
+                store[c.name] = np.ascontiguousarray(columns[c.name])
+            elif not c.lazy:
+                store[c.name] = c.empty(n)
+        self._data = store
+        self.initialised.update(columns)
+        self.version += 1
+        return range(n)
 
     def _count(self, columns) -> int:
         counts = {}

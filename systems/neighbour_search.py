@@ -23,13 +23,16 @@ _NO_POINTS = np.empty((0, 3))
 def _carry(table, source, **columns):
     """Replace the rows of ``table`` by ``columns``; every other stored column
     is taken from the old row ``source[k]`` (its default where -1)."""
-    kept = source >= 0
-    rows = source[kept]
+    fresh = np.flatnonzero(source < 0)
+    rows = np.where(source >= 0, source, 0) if len(table) else None
     for c in table.schema:
         if c.name in columns or c.name not in table._data:  # a lazy column never used
             continue
-        values = c.empty(len(source))
-        values[kept] = table._data[c.name][rows]
+        if rows is None:
+            columns[c.name] = c.empty(len(source))
+            continue
+        values = table._data[c.name].take(rows, axis=0)  # (a fancy-indexed mask: 9x slower)
+        values[fresh] = c.empty(1)[0]
         columns[c.name] = values
     table.refill(**columns)  # the engine's own rows: valid
 
@@ -73,7 +76,10 @@ class NeighbourSearch(System):
       max_{w,p} (dpoint_w - d_p) . n_w > skin (dpoint_w: how far wall w
       moved, see WallMotion). A pair left out had a gap >= skin; while no
       gap shrank by more than skin, none is negative. Motion within a wall's
-      plane, or away from it, changes nothing.
+      plane, or away from it, changes nothing. The wall list is also
+      rebuilt with every rebuild of the pair list: it costs little beside
+      that one (n per wall, no cells), and the step that rebuilds it on its
+      own, run from Python, costs much more.
 
     * Particles and meshes approach: the mesh list (mesh_contacts: pairs of
       a particle and a triangle of a :class:`components.meshes.Meshes` within
@@ -220,7 +226,7 @@ class NeighbourSearch(System):
                 pairs = displacement_spread(p.position, last["position"]) > 0.5 * self.skin
             if walls is not None:
                 point = last["walls"]
-                wall_list = (point is None or len(point) != len(walls.point)
+                wall_list = (pairs or point is None or len(point) != len(walls.point)
                              or not same(last["normals"], walls.normal)
                              or wall_approach(p.position, last["wall_position"], walls.point,
                                               point, walls.normal) > self.skin)

@@ -271,14 +271,19 @@ def build_pairs(position, radius, skin, bond_i, bond_j, intact, old_i, old_j, ca
             first = count
             x0 = max(cell_of[0, p] - 1, 0)
             x1 = min(cell_of[0, p] + 1, dims[0] - 1)
-            for dz in range(-1, 2):
-                z = cell_of[2, p] + dz
-                if z < 0 or z >= dims[2]:
-                    continue
-                for dy in range(-1, 2):
-                    y = cell_of[1, p] + dy
-                    if y < 0 or y >= dims[1]:
-                        continue
+            z0, z1 = max(cell_of[2, p] - 1, 0), min(cell_of[2, p] + 1, dims[2] - 1)
+            y0, y1 = max(cell_of[1, p] - 1, 0), min(cell_of[1, p] + 1, dims[1] - 1)
+            # room for every particle of the 27 cells: no test in the loop below
+            # (a buffer that may grow there slows the loop by half)
+            room = 0
+            for z in range(z0, z1 + 1):
+                for y in range(y0, y1 + 1):
+                    row = dims[0] * (y + dims[1] * z)
+                    room += start[row + x1 + 1] - start[row + x0]
+            if count + room > out.shape[0]:
+                out = grown(out, count, count + room)
+            for z in range(z0, z1 + 1):
+                for y in range(y0, y1 + 1):
                     # cells x0..x1 of this row are consecutive: one slice of order
                     row = dims[0] * (y + dims[1] * z)
                     for s in range(start[row + x0], start[row + x1 + 1]):
@@ -295,8 +300,6 @@ def build_pairs(position, radius, skin, bond_i, bond_j, intact, old_i, old_j, ca
                         if d2 > reach * reach * (1.0 + 1e-9):
                             continue
                         if np.sqrt(d2) - radius[p] - radius[q] <= skin:
-                            if count == out.shape[0]:
-                                out = grown(out, count)
                             out[count, 0] = p
                             out[count, 1] = q
                             out[count, 2] = bond[q] if mark[q] == p else -1
@@ -307,9 +310,10 @@ def build_pairs(position, radius, skin, bond_i, bond_j, intact, old_i, old_j, ca
 
 
 @numba.njit(cache=True)
-def grown(out, count):
-    """``out`` (rows, c) with twice the rows (plus 16), its first ``count`` kept."""
-    grown = np.empty((2 * count + 16, out.shape[1]), dtype=out.dtype)
+def grown(out, count, need):
+    """``out`` (rows, c) with twice ``need`` rows (plus 16), its first
+    ``count`` kept."""
+    grown = np.empty((2 * need + 16, out.shape[1]), dtype=out.dtype)
     grown[:count] = out[:count]
     return grown
 
@@ -319,15 +323,17 @@ def sort_rows(out, first, count, row):
     """Rows first..count-1 of ``out`` (one particle's partners, a handful)
     in increasing order of column 1, whole rows moved (insertion sort;
     ``row`` (out.shape[1],) scratch)."""
+    width = out.shape[1]
     for k in range(first + 1, count):
+        for c in range(width):
+            row[c] = out[k, c]
         m = k - 1
-        while m >= first and out[m, 1] > out[k, 1]:
+        while m >= first and out[m, 1] > row[1]:
+            for c in range(width):
+                out[m + 1, c] = out[m, c]
             m -= 1
-        if m + 1 < k:
-            row[:] = out[k]
-            for t in range(k, m + 1, -1):
-                out[t] = out[t - 1]
-            out[m + 1] = row
+        for c in range(width):
+            out[m + 1, c] = row[c]
 
 
 @numba.njit(cache=True)

@@ -267,7 +267,7 @@ def build_periodic_pairs(position, radius, skin, matrix, periodic, bond_i, bond_
                                 d2 += e * e
                             if np.sqrt(d2) - radius[p] - radius[q] <= skin:
                                 if count == out.shape[0]:
-                                    out = grown(out, count)
+                                    out = grown(out, count, count)
                                 out[count, 0] = p
                                 out[count, 1] = q
                                 out[count, 2] = bond[q] if mark[q] == p else -1
