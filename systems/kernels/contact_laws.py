@@ -85,10 +85,68 @@ def _tangential_stiffness(overlap, r_eff, kind, stiffness):
     return stiffness
 
 
+@numba.njit(cache=True, inline="always")
+def contact_loads(n0, n1, n2, overlap, v0, v1, v2, wi0, wi1, wi2, wj0, wj1, wj2, lever_i,
+                  lever_j, m_eff, r_eff, sp0, sp1, sp2, dt, kind, k_n, k_t, damping, friction,
+                  rolling):
+    """One contact, in scalars (the law of :func:`contact_pair`, whose
+    arguments these are, 3-vectors by component): returns the force on
+    sphere i, the torques on i and on j and the updated tangential spring,
+    each a 3-tuple. Scalars throughout: a contact costs half of what it
+    costs through (3,) arrays, with the same operations in the same order
+    (the same bits)."""
+    elastic, s_n = _normal_law(overlap, r_eff, kind, k_n)
+    vn = v0 * n0 + v1 * n1 + v2 * n2
+    f_n = max(0.0, elastic - damping * math.sqrt(m_eff * s_n) * vn)
+    s_t = _tangential_stiffness(overlap, r_eff, kind, k_t)
+    eta_t = damping * math.sqrt(m_eff * s_t)
+    old = math.sqrt(sp0 ** 2 + sp1 ** 2 + sp2 ** 2)
+    sn = sp0 * n0 + sp1 * n1 + sp2 * n2
+    sp0 -= sn * n0
+    sp1 -= sn * n1
+    sp2 -= sn * n2
+    new = math.sqrt(sp0 ** 2 + sp1 ** 2 + sp2 ** 2)
+    if new > 0.0:
+        sp0 *= old / new
+        sp1 *= old / new
+        sp2 *= old / new
+    vt0, vt1, vt2 = v0 - vn * n0, v1 - vn * n1, v2 - vn * n2
+    sp0 += s_t * vt0 * dt
+    sp1 += s_t * vt1 * dt
+    sp2 += s_t * vt2 * dt
+    size = math.sqrt(sp0 ** 2 + sp1 ** 2 + sp2 ** 2)
+    limit = friction * f_n
+    if size > limit:
+        scale = limit / size if size > 0.0 else 0.0
+        sp0 *= scale
+        sp1 *= scale
+        sp2 *= scale
+        ft0, ft1, ft2 = sp0, sp1, sp2
+    else:
+        ft0, ft1, ft2 = sp0 + eta_t * vt0, sp1 + eta_t * vt1, sp2 + eta_t * vt2
+    f0, f1, f2 = -f_n * n0 + ft0, -f_n * n1 + ft1, -f_n * n2 + ft2
+    x0 = n1 * ft2 - n2 * ft1
+    x1 = n2 * ft0 - n0 * ft2
+    x2 = n0 * ft1 - n1 * ft0
+    ti0, ti1, ti2 = lever_i * x0, lever_i * x1, lever_i * x2
+    tj0, tj1, tj2 = lever_j * x0, lever_j * x1, lever_j * x2
+    if rolling > 0.0:
+        wr0, wr1, wr2 = wi0 - wj0, wi1 - wj1, wi2 - wj2
+        size = math.sqrt(wr0 ** 2 + wr1 ** 2 + wr2 ** 2)
+        if size > 0.0:
+            ti0 -= rolling * f_n * lever_i * wr0 / size
+            ti1 -= rolling * f_n * lever_i * wr1 / size
+            ti2 -= rolling * f_n * lever_i * wr2 / size
+            tj0 += rolling * f_n * lever_j * wr0 / size
+            tj1 += rolling * f_n * lever_j * wr1 / size
+            tj2 += rolling * f_n * lever_j * wr2 / size
+    return (f0, f1, f2), (ti0, ti1, ti2), (tj0, tj1, tj2), (sp0, sp1, sp2)
+
+
 @numba.njit(cache=True)
 def contact_pair(n, overlap, v_rel, w_i, w_j, lever_i, lever_j, m_eff, r_eff, spring, dt,
                  kind, k_n, k_t, damping, friction, rolling, out_force, out_torque_i,
-                 out_torque_j, scratch):
+                 out_torque_j):
     """One contact: the force on sphere i and the torques on both.
 
     n : (3,) unit normal from i to j; overlap > 0 [m]
@@ -99,56 +157,24 @@ def contact_pair(n, overlap, v_rel, w_i, w_j, lever_i, lever_j, m_eff, r_eff, sp
     dt : motion span of the step [s]; kind : 0 Hertz-Mindlin, 1 linear
     k_n, k_t : E*, G* [Pa] (Hertz) or spring constants [N/m] (linear)
     damping : gamma / sqrt(a) of impact_damping; friction, rolling : coefficients
-    out_force (3,), out_torque_i (3,), out_torque_j (3,) are written;
-    scratch : (4, 3) float64 work space (no allocation per contact).
+    out_force (3,), out_torque_i (3,), out_torque_j (3,) are written.
+
+    The law (:func:`contact_loads`): F_n = max(0, K d^a + damping sqrt(m* S_n)
+    (-v_n)); the tangential spring turned into the tangent plane at its
+    length, then += S_t v_t dt; sliding when |spring| > friction F_n (the
+    spring cut to the Coulomb force, no dashpot), else F_t = spring +
+    damping sqrt(m* S_t) v_t; the torques of F_t at the levers; with
+    ``rolling`` MUSEN's constant directional rolling resistance.
     """
-    elastic, s_n = _normal_law(overlap, r_eff, kind, k_n)
-    vn = v_rel[0] * n[0] + v_rel[1] * n[1] + v_rel[2] * n[2]
-    # approaching (vn < 0) adds to the repulsion; never attract
-    f_n = max(0.0, elastic - damping * math.sqrt(m_eff * s_n) * vn)
-    s_t = _tangential_stiffness(overlap, r_eff, kind, k_t)
-    eta_t = damping * math.sqrt(m_eff * s_t)
-    # keep the history in the current tangent plane, at its length
-    old = math.sqrt(spring[0] ** 2 + spring[1] ** 2 + spring[2] ** 2)
-    sn = spring[0] * n[0] + spring[1] * n[1] + spring[2] * n[2]
+    f, t_i, t_j, sp = contact_loads(
+        n[0], n[1], n[2], overlap, v_rel[0], v_rel[1], v_rel[2], w_i[0], w_i[1], w_i[2],
+        w_j[0], w_j[1], w_j[2], lever_i, lever_j, m_eff, r_eff, spring[0], spring[1],
+        spring[2], dt, kind, k_n, k_t, damping, friction, rolling)
     for d in range(3):
-        spring[d] -= sn * n[d]
-    new = math.sqrt(spring[0] ** 2 + spring[1] ** 2 + spring[2] ** 2)
-    if new > 0.0:
-        for d in range(3):
-            spring[d] *= old / new
-    vt, ft, nxf, wr = scratch[0], scratch[1], scratch[2], scratch[3]
-    for d in range(3):
-        vt[d] = v_rel[d] - vn * n[d]
-        spring[d] += s_t * vt[d] * dt
-    size = math.sqrt(spring[0] ** 2 + spring[1] ** 2 + spring[2] ** 2)
-    limit = friction * f_n
-    if size > limit:  # sliding: the spring carries the Coulomb force, no dashpot
-        scale = limit / size if size > 0.0 else 0.0
-        for d in range(3):
-            spring[d] *= scale
-            ft[d] = spring[d]
-    else:
-        for d in range(3):
-            ft[d] = spring[d] + eta_t * vt[d]
-    for d in range(3):
-        out_force[d] = -f_n * n[d] + ft[d]
-    # torques of the tangential force at the contact point: i's arm is
-    # lever_i n, j's is -lever_j n and j feels -ft
-    nxf[0] = n[1] * ft[2] - n[2] * ft[1]
-    nxf[1] = n[2] * ft[0] - n[0] * ft[2]
-    nxf[2] = n[0] * ft[1] - n[1] * ft[0]
-    for d in range(3):
-        out_torque_i[d] = lever_i * nxf[d]
-        out_torque_j[d] = lever_j * nxf[d]
-    if rolling > 0.0:  # constant directional rolling resistance, as MUSEN
-        for d in range(3):
-            wr[d] = w_i[d] - w_j[d]
-        size = math.sqrt(wr[0] ** 2 + wr[1] ** 2 + wr[2] ** 2)
-        if size > 0.0:
-            for d in range(3):
-                out_torque_i[d] -= rolling * f_n * lever_i * wr[d] / size
-                out_torque_j[d] += rolling * f_n * lever_j * wr[d] / size
+        spring[d] = sp[d]
+        out_force[d] = f[d]
+        out_torque_i[d] = t_i[d]
+        out_torque_j[d] = t_j[d]
 
 
 @numba.njit(cache=True)
@@ -172,15 +198,9 @@ def particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, 
     overlap : (nc,) [m], out; pair_force : (nc, 3) [N], out: force on i
     force, torque : (n, 3) [N, N m], += ; dt : motion span [s]
     kind, k_n, k_t, damping, friction, rolling : the law (see contact_pair)
-    Serial: race-free and deterministic.
+    Serial: race-free and deterministic. In scalars (contact_loads), with
+    the arithmetic of contact_pair and _contact_velocity.
     """
-    n = np.empty(3)
-    v_rel = np.empty(3)
-    f = np.empty(3)
-    t_i = np.empty(3)
-    t_j = np.empty(3)
-    scratch = np.empty((4, 3))
-    vq = np.empty(3)
     periodic = image.shape[0] > 0
     masked = bond.shape[0] > 0
     for c in range(i.shape[0]):
@@ -190,17 +210,23 @@ def particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, 
             pair_force[c] = 0.0
             continue
         p, q = i[c], j[c]
-        d2 = 0.0
-        for d in range(3):
-            vq[d] = velocity[q, d]
-            if periodic:
-                n[d] = position[q, d] + (matrix[d, 0] * image[c, 0] + matrix[d, 1] * image[c, 1]
-                                         + matrix[d, 2] * image[c, 2]) - position[p, d]
-                vq[d] += (cell_velocity[d, 0] * image[c, 0] + cell_velocity[d, 1] * image[c, 1]
-                          + cell_velocity[d, 2] * image[c, 2])
-            else:
-                n[d] = position[q, d] - position[p, d]
-            d2 += n[d] * n[d]
+        vq0, vq1, vq2 = velocity[q, 0], velocity[q, 1], velocity[q, 2]
+        if periodic:  # particle j at its image x_j + H k, moving at v_j + Hdot k
+            k0, k1, k2 = image[c, 0], image[c, 1], image[c, 2]
+            a0 = position[q, 0] + _shift(matrix, 0, k0, k1, k2) - position[p, 0]
+            a1 = position[q, 1] + _shift(matrix, 1, k0, k1, k2) - position[p, 1]
+            a2 = position[q, 2] + _shift(matrix, 2, k0, k1, k2) - position[p, 2]
+            vq0 += _shift(cell_velocity, 0, k0, k1, k2)
+            vq1 += _shift(cell_velocity, 1, k0, k1, k2)
+            vq2 += _shift(cell_velocity, 2, k0, k1, k2)
+        else:
+            a0 = position[q, 0] - position[p, 0]
+            a1 = position[q, 1] - position[p, 1]
+            a2 = position[q, 2] - position[p, 2]
+        d2 = 0.0  # in the order of the sum over d
+        d2 += a0 * a0
+        d2 += a1 * a1
+        d2 += a2 * a2
         dist = math.sqrt(d2)
         delta = radius[p] + radius[q] - dist
         overlap[c] = delta
@@ -208,21 +234,34 @@ def particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, 
             spring[c] = 0.0
             pair_force[c] = 0.0
             continue
-        for d in range(3):
-            n[d] /= dist
+        n0, n1, n2 = a0 / dist, a1 / dist, a2 / dist
         lp, lq = radius[p] - 0.5 * delta, radius[q] - 0.5 * delta
-        _contact_velocity(vq, angular_velocity[q], -lq, velocity[p],
-                          angular_velocity[p], lp, n, v_rel)
-        contact_pair(n, delta, v_rel, angular_velocity[p], angular_velocity[q], lp, lq,
-                     mass[p] * mass[q] / (mass[p] + mass[q]),
-                     radius[p] * radius[q] / (radius[p] + radius[q]), spring[c], dt, kind,
-                     k_n, k_t, damping, friction, rolling, f, t_i, t_j, scratch)
+        wq0, wq1, wq2 = angular_velocity[q, 0], angular_velocity[q, 1], angular_velocity[q, 2]
+        wp0, wp1, wp2 = angular_velocity[p, 0], angular_velocity[p, 1], angular_velocity[p, 2]
+        # j's contact point relative to i's (the sums of _contact_velocity)
+        vp0, vp1, vp2 = velocity[p, 0], velocity[p, 1], velocity[p, 2]
+        r0 = (vq0 + -lq * (wq1 * n2 - wq2 * n1) - vp0 - lp * (wp1 * n2 - wp2 * n1))
+        r1 = (vq1 + -lq * (wq2 * n0 - wq0 * n2) - vp1 - lp * (wp2 * n0 - wp0 * n2))
+        r2 = (vq2 + -lq * (wq0 * n1 - wq1 * n0) - vp2 - lp * (wp0 * n1 - wp1 * n0))
+        f, ti, tj, sp = contact_loads(n0, n1, n2, delta, r0, r1, r2, wp0, wp1, wp2, wq0, wq1, wq2,
+                                      lp, lq,
+                                      mass[p] * mass[q] / (mass[p] + mass[q]),
+                                      radius[p] * radius[q] / (radius[p] + radius[q]),
+                                      spring[c, 0], spring[c, 1], spring[c, 2], dt, kind, k_n,
+                                      k_t, damping, friction, rolling)
         for d in range(3):
+            spring[c, d] = sp[d]
             pair_force[c, d] = f[d]
             force[p, d] += f[d]
             force[q, d] -= f[d]
-            torque[p, d] += t_i[d]
-            torque[q, d] += t_j[d]
+            torque[p, d] += ti[d]
+            torque[q, d] += tj[d]
+
+
+@numba.njit(cache=True, inline="always")
+def _shift(matrix, d, k0, k1, k2):
+    """Component d of matrix @ (k0, k1, k2), summed as the periodic kernels do."""
+    return matrix[d, 0] * k0 + matrix[d, 1] * k1 + matrix[d, 2] * k2
 
 
 @numba.njit(cache=True, inline="always")
@@ -255,7 +294,6 @@ def wall_contacts(position, velocity, angular_velocity, radius, mass, point, nor
     t_i = np.empty(3)
     t_j = np.empty(3)
     still = np.zeros(3)
-    scratch = np.empty((4, 3))
     for c in range(wall.shape[0]):
         w, p = wall[c], particle[c]
         h = 0.0
@@ -273,8 +311,7 @@ def wall_contacts(position, velocity, angular_velocity, radius, mass, point, nor
         _contact_velocity(wall_velocity[w], still, 0.0, velocity[p], angular_velocity[p], lp,
                           n, v_rel)
         contact_pair(n, delta, v_rel, angular_velocity[p], still, lp, 0.0, mass[p], radius[p],
-                     spring[c], dt, kind, k_n, k_t, damping, friction, rolling, f, t_i, t_j,
-                     scratch)
+                     spring[c], dt, kind, k_n, k_t, damping, friction, rolling, f, t_i, t_j)
         for d in range(3):
             pair_force[c, d] = f[d]
             force[p, d] += f[d]

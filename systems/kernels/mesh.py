@@ -212,7 +212,6 @@ def mesh_contacts(position, velocity, angular_velocity, radius, mass, origin, me
     arm = np.empty(3)
     surface = np.empty(3)
     centre = np.empty(3)
-    scratch = np.empty((4, 3))
     s = 0
     while s < nc:
         p = particle[s]
@@ -313,7 +312,7 @@ def mesh_contacts(position, velocity, angular_velocity, radius, mass, origin, me
                               v_rel)
             contact_pair(n, delta, v_rel, angular_velocity[p], mesh_omega[w], lp, 0.0, mass[p],
                          r, spring[row], dt, kind, k_n, k_t, damping, friction, rolling, f,
-                         t_i, t_j, scratch)
+                         t_i, t_j)
             for d in range(3):
                 arm[d] = position[p, d] - origin[w, d]
                 pair_force[row, d] = f[d]
