@@ -216,13 +216,15 @@ def _match(new, old_first, old_second):
 
 @numba.njit(cache=True)
 def bonded_partners(n, bond_i, bond_j, intact):
-    """The bonds as lists of the higher particle index per lower one (CSR):
-    particle p's partners are partner[head[p]:head[p + 1]], joined by the
-    bonds bond[head[p]:head[p + 1]]; of several bonds joining one pair the
-    intact ones come last (so a mark written in this order keeps one)."""
+    """The bonds as lists of partners per particle (CSR, each bond under both
+    of its particles): particle p's partners are partner[head[p]:head[p + 1]],
+    joined by the bonds bond[head[p]:head[p + 1]]; of several bonds joining
+    one pair the intact ones come last (so a mark written in this order
+    keeps one)."""
     head = np.zeros(n + 1, dtype=np.int64)
     for b in range(bond_i.shape[0]):
-        head[min(bond_i[b], bond_j[b]) + 1] += 1
+        head[bond_i[b] + 1] += 1
+        head[bond_j[b] + 1] += 1
     for p in range(n):
         head[p + 1] += head[p]
     partner = np.empty(head[n], dtype=np.int64)
@@ -231,10 +233,10 @@ def bonded_partners(n, bond_i, bond_j, intact):
     for sweep in range(2):  # the broken bonds, then the intact ones
         for b in range(bond_i.shape[0]):
             if intact[b] == (sweep == 1):
-                lo = min(bond_i[b], bond_j[b])
-                partner[fill[lo]] = max(bond_i[b], bond_j[b])
-                bond[fill[lo]] = b
-                fill[lo] += 1
+                for a, z in ((bond_i[b], bond_j[b]), (bond_j[b], bond_i[b])):
+                    partner[fill[a]] = z
+                    bond[fill[a]] = b
+                    fill[a] += 1
     return head, partner, bond
 
 
@@ -256,57 +258,89 @@ def build_pairs(position, radius, skin, bond_i, bond_j, intact, old_i, old_j, ca
     capacity used).
     """
     n = position.shape[0]
-    out = np.empty((max(capacity, 16), 3), dtype=np.int64)  # p, q, bond
+    out = np.empty((max(capacity, 16), 3), dtype=np.int64)  # i, j, bond
     count = 0
     if n >= 2:
         order, start, cell_of, dims, origin, cell = _counting_grid(position, radius, skin)
         head, partner, joins = bonded_partners(n, bond_i, bond_j, intact)
         mark = np.full(n, -1, dtype=np.int64)  # mark[q] == p: bond[q] joins p and q
         bond = np.empty(n, dtype=np.int64)
-        scratch = np.empty(3, dtype=np.int64)
-        for p in range(n):
-            for s in range(head[p], head[p + 1]):
-                mark[partner[s]] = p
-                bond[partner[s]] = joins[s]
-            first = count
-            x0 = max(cell_of[0, p] - 1, 0)
-            x1 = min(cell_of[0, p] + 1, dims[0] - 1)
-            z0, z1 = max(cell_of[2, p] - 1, 0), min(cell_of[2, p] + 1, dims[2] - 1)
-            y0, y1 = max(cell_of[1, p] - 1, 0), min(cell_of[1, p] + 1, dims[1] - 1)
-            # room for every particle of the 27 cells: no test in the loop below
-            # (a buffer that may grow there slows the loop by half)
-            room = 0
-            for z in range(z0, z1 + 1):
-                for y in range(y0, y1 + 1):
-                    row = dims[0] * (y + dims[1] * z)
-                    room += start[row + x1 + 1] - start[row + x0]
-            if count + room > out.shape[0]:
-                out = grown(out, count, count + room)
-            for z in range(z0, z1 + 1):
-                for y in range(y0, y1 + 1):
-                    # cells x0..x1 of this row are consecutive: one slice of order
-                    row = dims[0] * (y + dims[1] * z)
-                    for s in range(start[row + x0], start[row + x1 + 1]):
+        # half the stencil: each pair once, from the earlier of its two cells
+        # in cell order (or, in one cell, from the earlier particle): the cell
+        # itself after p, then the forward cells (+x; +y with x -1..1; +z
+        # with y, x -1..1), as slices of order over consecutive x cells
+        lo = np.empty(5, dtype=np.int64)
+        hi = np.empty(5, dtype=np.int64)
+        for c in range(dims[0] * dims[1] * dims[2]):
+            x, y, z = c % dims[0], (c // dims[0]) % dims[1], c // (dims[0] * dims[1])
+            x0, x1 = max(x - 1, 0), min(x + 1, dims[0] - 1)
+            slices = 0
+            if x + 1 < dims[0]:
+                lo[0], hi[0] = c + 1, c + 2
+                slices = 1
+            for dz, dy in ((0, 1), (1, -1), (1, 0), (1, 1)):
+                if y + dy < 0 or y + dy >= dims[1] or z + dz >= dims[2]:
+                    continue
+                row = dims[0] * (y + dy + dims[1] * (z + dz))
+                lo[slices], hi[slices] = row + x0, row + x1 + 1
+                slices += 1
+            for s0 in range(start[c], start[c + 1]):
+                p = order[s0]
+                for t in range(head[p], head[p + 1]):
+                    mark[partner[t]] = p
+                    bond[partner[t]] = joins[t]
+                # room for every candidate: no test in the loop below (a buffer
+                # that may grow there slows the loop by half)
+                room = start[c + 1] - s0
+                for k in range(slices):
+                    room += start[hi[k]] - start[lo[k]]
+                if count + room > out.shape[0]:
+                    out = grown(out, count, count + room)
+                for k in range(-1, slices):
+                    first, last = (s0 + 1, start[c + 1]) if k < 0 else (start[lo[k]],
+                                                                         start[hi[k]])
+                    for s in range(first, last):
                         q = order[s]
-                        if q <= p:
-                            continue
+                        a, b = min(p, q), max(p, q)
                         d2 = 0.0
                         for d in range(3):
-                            e = position[q, d] - position[p, d]
+                            e = position[b, d] - position[a, d]
                             d2 += e * e
-                        reach = radius[p] + radius[q] + skin
+                        reach = radius[a] + radius[b] + skin
                         # clearly out of reach (a margin far above round-off):
                         # no square root; else the exact test
                         if d2 > reach * reach * (1.0 + 1e-9):
                             continue
-                        if np.sqrt(d2) - radius[p] - radius[q] <= skin:
-                            out[count, 0] = p
-                            out[count, 1] = q
+                        if np.sqrt(d2) - radius[a] - radius[b] <= skin:
+                            out[count, 0] = a
+                            out[count, 1] = b
                             out[count, 2] = bond[q] if mark[q] == p else -1
                             count += 1
-            sort_rows(out, first, count, scratch)
+        out = _lexsorted(out, count, n)
     pairs = out[:count, :2].copy()
     return pairs, out[:count, 2].copy(), _match(pairs, old_i, old_j), out.shape[0]
+
+
+@numba.njit(cache=True)
+def _lexsorted(out, count, n):
+    """Rows 0..count-1 of ``out`` (i, j, ...) sorted by (i, j): a counting
+    sort by i (i < n), then each i's handful of rows by j."""
+    head = np.zeros(n + 1, dtype=np.int64)
+    for k in range(count):
+        head[out[k, 0] + 1] += 1
+    for p in range(n):
+        head[p + 1] += head[p]
+    fill = head[:-1].copy()
+    ranked = np.empty((count, out.shape[1]), dtype=out.dtype)
+    for k in range(count):
+        r = fill[out[k, 0]]
+        fill[out[k, 0]] += 1
+        for c in range(out.shape[1]):
+            ranked[r, c] = out[k, c]
+    row = np.empty(out.shape[1], dtype=out.dtype)
+    for p in range(n):
+        sort_rows(ranked, head[p], head[p + 1], row)
+    return ranked
 
 
 @numba.njit(cache=True)
