@@ -13,7 +13,10 @@ from viscobond.systems.kernels.bond_step import CHUNK, STRIDE, colour_blocks, la
 #: bonds per block of the parallel pass
 BLOCK = 256
 #: fewer bonds than this run serially in one block (no thread start-up)
-PARALLEL_MIN = 8192
+PARALLEL_MIN = 1024
+#: fewer blocks per colour than this on average run serially in one block:
+#: the colours' barriers cost more than the second thread gains
+BLOCKS_PER_COLOUR = 3
 #: the table's own bond order is kept when its blocks need at most this many colours
 LOCAL_COLOURS = 12
 #: workers (each with its chunk scratch) per thread of the parallel pass: numba's
@@ -44,7 +47,9 @@ class BondStep(System):
     ``Bonds.from_gap``); otherwise the bonds are visited in Z-order (Morton)
     of their midpoints, so that a block touches neighbouring particles. The
     table itself, and every record, stay in the user's order. Scenes of fewer
-    than :data:`PARALLEL_MIN` bonds run serially as one block, in table order.
+    than :data:`PARALLEL_MIN` bonds, and those whose colouring leaves fewer
+    than :data:`BLOCKS_PER_COLOUR` blocks per colour (a compact agglomerate
+    of a few thousand bonds), run serially as one block, in table order.
 
     Vectorised (systems.kernels.bond_step.law_pass: the pass generated for
     the law's kernel): each block is cut into chunks of CHUNK (128) intact
@@ -117,6 +122,8 @@ class BondStep(System):
             while count < 0:  # too many colours for these blocks: smaller ones
                 block = max(1, block // 4)
                 colour, count = colour_blocks(b.i[visit], b.j[visit], len(p), block)
+            if len(colour) < BLOCKS_PER_COLOUR * count:  # too little to share: one block
+                visit, block, colour, count = np.arange(n), n, np.zeros(1, np.int64), 1
         order = np.argsort(colour, kind="stable")
         start = np.searchsorted(colour[order], np.arange(count + 1))
         self._blocks = (visit, block, order, start, np.empty((len(colour), 2), dtype=np.int64),

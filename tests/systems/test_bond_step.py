@@ -120,6 +120,7 @@ def test_parallel_pass_is_deterministic_across_thread_counts(monkeypatch):
     give identical bits; against the serial unfused order they differ only by
     the order of the sums into the particles (round-off)."""
     monkeypatch.setattr(bond_step, "PARALLEL_MIN", 1)
+    monkeypatch.setattr(bond_step, "BLOCKS_PER_COLOUR", 1)
     monkeypatch.setattr(bond_step, "BLOCK", 8)
     threads = numba.get_num_threads()
     results = []
@@ -201,6 +202,7 @@ def test_a_scrambled_bond_table_is_visited_in_z_order_with_the_same_physics(monk
     the user's order) agree with the unfused pipeline to round-off, and 1 and
     2 threads agree bit for bit."""
     monkeypatch.setattr(bond_step, "PARALLEL_MIN", 1)
+    monkeypatch.setattr(bond_step, "BLOCKS_PER_COLOUR", 1)
     monkeypatch.setattr(bond_step, "BLOCK", 8)
 
     def scrambled():
@@ -274,3 +276,29 @@ def test_fused_pass_in_a_deforming_periodic_cell_is_the_unfused_pipeline_bit_for
     rc = p.position[b.j] + b.image @ got.cell.matrix[0].T - p.position[b.i]
     want_length = np.linalg.norm(rc, axis=1) - 2 * np.sqrt(p.radius[b.i] ** 2 - b.radius**2)
     np.testing.assert_allclose(b.length, want_length, rtol=0, atol=1e-18)
+
+
+def _layout(n):
+    """(bonds, block size, colours) the fused pass of an n^3 block chose."""
+    p, b = block(n)
+    scene = Scene(p, b)
+    scene.pipeline = default_pipeline(scene, law=Maxwell("exponential"))
+    plan = scene.plan(show=False)
+    step = next(s for s in plan.active if isinstance(s, BondStep))
+    step.start(scene, plan)
+    return len(b), step._blocks[1], len(step._blocks[3]) - 1
+
+
+def test_the_pass_is_shared_out_only_where_colours_hold_enough_blocks(monkeypatch):
+    """From PARALLEL_MIN bonds the blocks of BLOCK bonds are coloured; a
+    colouring with fewer than BLOCKS_PER_COLOUR blocks a colour (too little
+    for a second thread between the colours' barriers) runs as one block."""
+    bonds, size, colours = _layout(8)  # 1344 bonds: 6 blocks in 2 colours
+    assert bonds >= bond_step.PARALLEL_MIN and size == bond_step.BLOCK
+    assert -(-bonds // size) >= bond_step.BLOCKS_PER_COLOUR * colours > 1
+    few, size, colours = _layout(6)  # 540 bonds: below PARALLEL_MIN
+    assert few < bond_step.PARALLEL_MIN and (size, colours) == (few, 1)
+    monkeypatch.setattr(bond_step, "PARALLEL_MIN", 1)
+    p, b = block(6)  # coloured, its 3 blocks would take 2 colours: too few, one block
+    assert colour_blocks(b.i, b.j, len(p), bond_step.BLOCK)[1] == 2
+    assert _layout(6) == (few, few, 1)
