@@ -321,9 +321,8 @@ class Table:
         valid: arrays of the columns' dtypes and row shapes, one row per
         entry, taken as they are (no validation; copied only where not
         contiguous; for the NeighbourSearch rebuilding its lists during a
-        run). Columns not
-        given take their default; a lazy column given is stored from here
-        on."""
+        run). Columns not given take their default; a lazy column given is
+        stored from here on."""
         n = len(next(iter(columns.values())))
         store = _Store(self)
         for c in self.schema:

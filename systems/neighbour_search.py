@@ -31,7 +31,7 @@ def _carry(table, source, **columns):
         if rows is None:
             columns[c.name] = c.empty(len(source))
             continue
-        values = table._data[c.name].take(rows, axis=0)  # (a fancy-indexed mask: 9x slower)
+        values = table._data[c.name].take(rows, axis=0)  # (a boolean mask: 9x slower)
         values[fresh] = c.empty(1)[0]
         columns[c.name] = values
     table.refill(**columns)  # the engine's own rows: valid
@@ -61,8 +61,8 @@ class NeighbourSearch(System):
       when max_p |d_p - c| > skin / 2, d_p the displacement of particle p
       since the last pair build and c the centre of the bounding box of the
       d_p. A common translation of the packing rebuilds nothing. No touching
-      pair is missed: a pair (p, q) left out of the build was bonded (and is
-      listed since its bond broke) or had a gap g0 > skin. With x = x0 + d,
+      pair is missed: a pair (p, q) left out of the build had a gap
+      g0 > skin, bonded or not. With x = x0 + d,
 
           |g - g0| = | |x0_q - x0_p + d_q - d_p| - |x0_q - x0_p| |
                   <= |d_q - d_p|                   (triangle inequality)

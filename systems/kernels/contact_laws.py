@@ -97,9 +97,11 @@ def contact_loads(n0, n1, n2, overlap, v0, v1, v2, wi0, wi1, wi2, wj0, wj1, wj2,
     (the same bits)."""
     elastic, s_n = _normal_law(overlap, r_eff, kind, k_n)
     vn = v0 * n0 + v1 * n1 + v2 * n2
+    # approaching (vn < 0) adds to the repulsion; never attract
     f_n = max(0.0, elastic - damping * math.sqrt(m_eff * s_n) * vn)
     s_t = _tangential_stiffness(overlap, r_eff, kind, k_t)
     eta_t = damping * math.sqrt(m_eff * s_t)
+    # keep the history in the current tangent plane, at its length
     old = math.sqrt(sp0 ** 2 + sp1 ** 2 + sp2 ** 2)
     sn = sp0 * n0 + sp1 * n1 + sp2 * n2
     sp0 -= sn * n0
@@ -116,7 +118,7 @@ def contact_loads(n0, n1, n2, overlap, v0, v1, v2, wi0, wi1, wi2, wj0, wj1, wj2,
     sp2 += s_t * vt2 * dt
     size = math.sqrt(sp0 ** 2 + sp1 ** 2 + sp2 ** 2)
     limit = friction * f_n
-    if size > limit:
+    if size > limit:  # sliding: the spring carries the Coulomb force, no dashpot
         scale = limit / size if size > 0.0 else 0.0
         sp0 *= scale
         sp1 *= scale
@@ -125,12 +127,14 @@ def contact_loads(n0, n1, n2, overlap, v0, v1, v2, wi0, wi1, wi2, wj0, wj1, wj2,
     else:
         ft0, ft1, ft2 = sp0 + eta_t * vt0, sp1 + eta_t * vt1, sp2 + eta_t * vt2
     f0, f1, f2 = -f_n * n0 + ft0, -f_n * n1 + ft1, -f_n * n2 + ft2
+    # torques of the tangential force at the contact point: i's arm is
+    # lever_i n, j's is -lever_j n and j feels -ft
     x0 = n1 * ft2 - n2 * ft1
     x1 = n2 * ft0 - n0 * ft2
     x2 = n0 * ft1 - n1 * ft0
     ti0, ti1, ti2 = lever_i * x0, lever_i * x1, lever_i * x2
     tj0, tj1, tj2 = lever_j * x0, lever_j * x1, lever_j * x2
-    if rolling > 0.0:
+    if rolling > 0.0:  # constant directional rolling resistance, as MUSEN
         wr0, wr1, wr2 = wi0 - wj0, wi1 - wj1, wi2 - wj2
         size = math.sqrt(wr0 ** 2 + wr1 ** 2 + wr2 ** 2)
         if size > 0.0:
@@ -321,9 +325,10 @@ def wall_contacts(position, velocity, angular_velocity, radius, mass, point, nor
 
 @numba.njit(cache=True)
 def contact_step(step, time, dt, last_dt, position, velocity, angular_velocity, radius, mass, i,
-                 j, bond, intact, image, matrix, cell_velocity, spring, overlap, pair_force, force, torque,
-                 walls, point, normal, wall_velocity, wall, particle, wall_spring, wall_overlap,
-                 wall_pair_force, wall_force, kind, k_n, k_t, damping, friction, rolling):
+                 j, bond, intact, image, matrix, cell_velocity, spring, overlap, pair_force, force,
+                 torque, walls, point, normal, wall_velocity, wall, particle, wall_spring,
+                 wall_overlap, wall_pair_force, wall_force, kind, k_n, k_t, damping, friction,
+                 rolling):
     """The compiled step of ContactForce without meshes: :func:`particle_contacts`,
     then with ``walls`` :func:`wall_contacts` (the arguments of both, in order)."""
     particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, bond, intact,
