@@ -297,20 +297,22 @@ def pass_source(kernel, n_options, n_coefficients, periodic=False) -> str:
         "    return bad, broken", "", "",
     ]
     step_args = ", ".join([*columns, "dt", "breakage", *schedule])
-    call = ", ".join(["k * block", "min((k + 1) * block, nb)", "visit", *columns, "dt",
-                      "breakage", "scratch[w]", "ids[w]"])
-    for name, parallel in (("law_step", ""), ("law_step_parallel", ", parallel=True")):
-        lines += [
-            f"@numba.njit(cache=True, error_model=\"numpy\"{parallel})",
-            f"def {name}({step_args}):",
-            "    nb = i.shape[0]",
-            "    workers = min(scratch.shape[0], max(1, order.shape[0]))",
-            "    for c in range(colour_start.shape[0] - 1):",
-            "        for w in numba.prange(workers):  # worker w: every workers-th block",
-            "            for t in range(colour_start[c] + w, colour_start[c + 1], workers):",
-            "                k = order[t]",
-            f"                status[k, 0], status[k, 1] = law_block({call})", "", "",
-        ]
+
+    def blocks(dt, loop):  # the blocks by colour, those of a colour by worker
+        call = ", ".join(["k * block", "min((k + 1) * block, nb)", "visit", *columns, dt,
+                          "breakage", "scratch[w]", "ids[w]"])
+        return ["    nb = i.shape[0]",
+                "    workers = min(scratch.shape[0], max(1, order.shape[0]))",
+                "    for c in range(colour_start.shape[0] - 1):",
+                f"        for w in {loop}(workers):  # worker w: every workers-th block",
+                "            for t in range(colour_start[c] + w, colour_start[c + 1], workers):",
+                "                k = order[t]",
+                f"                status[k, 0], status[k, 1] = law_block({call})"]
+    lines += [
+        "@numba.njit(cache=True, error_model=\"numpy\", parallel=True)",
+        f"def law_step_parallel({step_args}):",
+        *blocks("dt", "numba.prange"), "", "",
+    ]
     mrow = ", ".join(f"{a}[b]" for a in mat)
     lines += [
         "@numba.njit(cache=True, error_model=\"numpy\")",
@@ -323,14 +325,17 @@ def pass_source(kernel, n_options, n_coefficients, periodic=False) -> str:
                            *columns[8:10], "at", "varying", *columns[10:13], "intact_out",
                            "broke", "broken_time", *columns[14:], "breakage", *schedule])
     inner = ", ".join([*columns, "last_dt", "breakage", *schedule])
-    for name, step in (("law_pass", "law_step"), ("law_pass_parallel", "law_step_parallel")):
+    # the serial pass runs its blocks itself: a call with thirty arrays costs
+    # a small scene (the 4 bonds of the chain) a sixth of its pass
+    for name, step in (("law_pass", blocks("last_dt", "range")),
+                       ("law_pass_parallel", [f"    law_step_parallel({inner})"])):
         lines += [
             "@numba.njit(cache=True)",
             f"def {name}({pass_args}):",
             "    if at[0] != last_dt or varying:",
             f"        coefficient_table({', '.join([*mat, 'last_dt', *opt, 'coefficients'])})",
             "        at[0] = last_dt",
-            f"    {step}({inner})",
+            *step,
             "    if breakage:",
             "        broken = 0",
             "        for k in range(status.shape[0]):",
@@ -428,7 +433,7 @@ def law_pass(kernel, n_options, n_coefficients, periodic=False):
     and apply receives zeros for it.
 
     ``periodic``: the pass in a periodic cell, three more arguments after
-    the state (law_pass's and law_step's, and law_block's): ``image`` (3 nb,)
+    the state (law_pass's and law_step_parallel's, and law_block's): ``image`` (3 nb,)
     int64, bond b's image k of particle j, and ``cell_matrix``,
     ``cell_velocity`` (9,), H and Hdot row by row: particle j is gathered at
     x_j + H k moving at v_j + Hdot k (the sums of
