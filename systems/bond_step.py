@@ -109,9 +109,8 @@ class BondStep(System):
         p, b = scene.tables["particles"], scene.tables["bonds"]
         n = len(b)
         visit = np.arange(n)
-        if n < PARALLEL_MIN:
-            block, (colour, count) = max(n, 1), colour_blocks(b.i, b.j, len(p), max(n, 1))
-        else:
+        one_block = n < PARALLEL_MIN
+        if not one_block:
             block = BLOCK
             colour, count = colour_blocks(b.i, b.j, len(p), block)
             if not 0 < count <= LOCAL_COLOURS:  # the table's order is not local: visit
@@ -122,8 +121,10 @@ class BondStep(System):
             while count < 0:  # too many colours for these blocks: smaller ones
                 block = max(1, block // 4)
                 colour, count = colour_blocks(b.i[visit], b.j[visit], len(p), block)
-            if len(colour) < BLOCKS_PER_COLOUR * count:  # too little to share: one block
-                visit, block, colour, count = np.arange(n), n, np.zeros(1, np.int64), 1
+            one_block = len(colour) < BLOCKS_PER_COLOUR * count  # too little to share
+        if one_block:  # in table order (the colour of colour_blocks for one block)
+            visit, block = np.arange(n), max(n, 1)
+            colour, count = np.zeros(min(n, 1), dtype=np.int64), min(n, 1)
         order = np.argsort(colour, kind="stable")
         start = np.searchsorted(colour[order], np.arange(count + 1))
         self._blocks = (visit, block, order, start, np.empty((len(colour), 2), dtype=np.int64),

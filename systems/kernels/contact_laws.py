@@ -202,8 +202,8 @@ def particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, 
     overlap : (nc,) [m], out; pair_force : (nc, 3) [N], out: force on i
     force, torque : (n, 3) [N, N m], += ; dt : motion span [s]
     kind, k_n, k_t, damping, friction, rolling : the law (see contact_pair)
-    Serial: race-free and deterministic. In scalars (contact_loads), with
-    the arithmetic of contact_pair and _contact_velocity.
+    Serial: race-free and deterministic. In scalars (contact_velocity,
+    contact_loads: the arithmetic of _contact_velocity and contact_pair).
     """
     periodic = image.shape[0] > 0
     masked = bond.shape[0] > 0
@@ -242,11 +242,10 @@ def particle_contacts(position, velocity, angular_velocity, radius, mass, i, j, 
         lp, lq = radius[p] - 0.5 * delta, radius[q] - 0.5 * delta
         wq0, wq1, wq2 = angular_velocity[q, 0], angular_velocity[q, 1], angular_velocity[q, 2]
         wp0, wp1, wp2 = angular_velocity[p, 0], angular_velocity[p, 1], angular_velocity[p, 2]
-        # j's contact point relative to i's (the sums of _contact_velocity)
-        vp0, vp1, vp2 = velocity[p, 0], velocity[p, 1], velocity[p, 2]
-        r0 = (vq0 + -lq * (wq1 * n2 - wq2 * n1) - vp0 - lp * (wp1 * n2 - wp2 * n1))
-        r1 = (vq1 + -lq * (wq2 * n0 - wq0 * n2) - vp1 - lp * (wp2 * n0 - wp0 * n2))
-        r2 = (vq2 + -lq * (wq0 * n1 - wq1 * n0) - vp2 - lp * (wp0 * n1 - wp1 * n0))
+        # j's contact point relative to i's
+        r0, r1, r2 = contact_velocity(vq0, vq1, vq2, wq0, wq1, wq2, -lq, velocity[p, 0],
+                                      velocity[p, 1], velocity[p, 2], wp0, wp1, wp2, lp, n0, n1,
+                                      n2)
         f, ti, tj, sp = contact_loads(n0, n1, n2, delta, r0, r1, r2, wp0, wp1, wp2, wq0, wq1, wq2,
                                       lp, lq,
                                       mass[p] * mass[q] / (mass[p] + mass[q]),
@@ -269,14 +268,21 @@ def _shift(matrix, d, k0, k1, k2):
 
 
 @numba.njit(cache=True, inline="always")
+def contact_velocity(va0, va1, va2, wa0, wa1, wa2, lever_a, vb0, vb1, vb2, wb0, wb1, wb2,
+                     lever_b, n0, n1, n2):
+    """(v_a + w_a x (lever_a n)) - (v_b + w_b x (lever_b n)), in scalars: a 3-tuple."""
+    return ((va0 + lever_a * (wa1 * n2 - wa2 * n1) - vb0 - lever_b * (wb1 * n2 - wb2 * n1)),
+            (va1 + lever_a * (wa2 * n0 - wa0 * n2) - vb1 - lever_b * (wb2 * n0 - wb0 * n2)),
+            (va2 + lever_a * (wa0 * n1 - wa1 * n0) - vb2 - lever_b * (wb0 * n1 - wb1 * n0)))
+
+
+@numba.njit(cache=True, inline="always")
 def _contact_velocity(v_a, w_a, lever_a, v_b, w_b, lever_b, n, out):
-    """out = (v_a + w_a x (lever_a n)) - (v_b + w_b x (lever_b n))."""
-    out[0] = (v_a[0] + lever_a * (w_a[1] * n[2] - w_a[2] * n[1])
-              - v_b[0] - lever_b * (w_b[1] * n[2] - w_b[2] * n[1]))
-    out[1] = (v_a[1] + lever_a * (w_a[2] * n[0] - w_a[0] * n[2])
-              - v_b[1] - lever_b * (w_b[2] * n[0] - w_b[0] * n[2]))
-    out[2] = (v_a[2] + lever_a * (w_a[0] * n[1] - w_a[1] * n[0])
-              - v_b[2] - lever_b * (w_b[0] * n[1] - w_b[1] * n[0]))
+    """out = (v_a + w_a x (lever_a n)) - (v_b + w_b x (lever_b n)) (:func:`contact_velocity`
+    of (3,) arrays)."""
+    out[0], out[1], out[2] = contact_velocity(v_a[0], v_a[1], v_a[2], w_a[0], w_a[1], w_a[2],
+                                              lever_a, v_b[0], v_b[1], v_b[2], w_b[0], w_b[1],
+                                              w_b[2], lever_b, n[0], n[1], n[2])
 
 
 @numba.njit(cache=True)

@@ -69,19 +69,22 @@ def test_list_equals_brute_force(seed, n, skin, bonded):
     p = scene.particles
     assert got == brute_force(p.position, p.radius, skin)
     assert np.all(np.diff(c.i * n + c.j) > 0)  # sorted, no duplicates
-    assert_bonds_named(scene)
+    assert_scene_bonds_named(scene)
 
 
-def assert_bonds_named(scene):
-    """Each listed pair's ``bond`` joins it; -1 exactly for the pairs no bond joins."""
-    c, pairs = scene.contacts, bonded_pairs(scene)
-    bond = c.bond
-    for i, j, k in zip(c.i.tolist(), c.j.tolist(), bond.tolist()):
-        if k < 0:
-            assert (i, j) not in pairs
-        else:
-            b = scene.bonds
-            assert (min(b.i[k], b.j[k]), max(b.i[k], b.j[k])) == (i, j)
+def assert_bonds_named(i, j, bond, bond_i, bond_j):
+    """Each listed pair (i, j)'s ``bond`` joins it; -1 exactly for the pairs
+    that no bond (bond_i, bond_j) joins."""
+    lo, hi = np.minimum(bond_i, bond_j), np.maximum(bond_i, bond_j)
+    bonded = set(zip(lo.tolist(), hi.tolist()))
+    for p, q, k in zip(i.tolist(), j.tolist(), bond.tolist()):
+        assert (p, q) not in bonded if k < 0 else (lo[k], hi[k]) == (p, q)
+
+
+def assert_scene_bonds_named(scene):
+    c, b = scene.contacts, scene.tables.get("bonds")
+    none = np.empty(0, np.int64)
+    assert_bonds_named(c.i, c.j, c.bond, none if b is None else b.i, none if b is None else b.j)
 
 
 @settings(max_examples=10, deadline=None)
@@ -100,7 +103,7 @@ def test_list_follows_particles_across_cells_and_grows(seed):
     c = scene.contacts
     got = set(zip(c.i.tolist(), c.j.tolist()))
     assert got == brute_force(build["position"], p.radius, skin)
-    assert_bonds_named(scene)
+    assert_scene_bonds_named(scene)
     # squeeze everything into a tenth of the box: far more pairs than the buffer had
     capacity = build["capacity"]
     p.position = p.position * 0.1
@@ -110,7 +113,7 @@ def test_list_follows_particles_across_cells_and_grows(seed):
     got = set(zip(c.i.tolist(), c.j.tolist()))
     assert len(got) > capacity
     assert got == brute_force(p.position, p.radius, skin)
-    assert_bonds_named(scene)
+    assert_scene_bonds_named(scene)
 
 
 def test_include_bonded_lists_bonded_pairs_unmasked():
@@ -155,12 +158,9 @@ class Checker(System):
         rows = list(zip(view.contacts.i.tolist(), view.contacts.j.tolist()))
         listed = set(rows)
         assert len(listed) == len(rows)
-        lo, hi = np.minimum(b.i, b.j), np.maximum(b.i, b.j)
-        bonded = set(zip(lo.tolist(), hi.tolist()))
-        touching = brute_force(p.position, p.radius, 0.0)
-        assert touching <= listed
-        for (i, j), k in zip(rows, view.contacts.bond.tolist()):
-            assert (i, j) not in bonded if k < 0 else (lo[k], hi[k]) == (i, j)
+        assert brute_force(p.position, p.radius, 0.0) <= listed  # every touching pair
+        c = view.contacts
+        assert_bonds_named(c.i, c.j, c.bond, b.i, b.j)
         gap = np.einsum("wpk,wk->wp", p.position[None] - w.point[:, None], w.normal) - p.radius
         on_wall = set(zip(*(a.tolist() for a in np.nonzero(gap < 0))))
         assert on_wall <= set(zip(view.wall_contacts.wall.tolist(),
